@@ -1,0 +1,1 @@
+"""ALECSYS-net: the algorithm core (pure functions over numpy arrays) and the coordinator."""

@@ -1,0 +1,226 @@
+"""The coordinator of one classifier system: MLprocess, EFprocess and GAprocess (Fig. 2, 4).
+
+It owns the message list, runs the auction over the partitions' merged candidates, resolves
+effector conflicts, computes bucket-brigade payments and reinforcement, watches the energy for
+a steady state and plans GA rounds.  Partitions are reached through a `Backend`: in one process
+(`inprocess.InProcessBackend`) or over Zenoh (the distributed engine); the semantics are the
+same, so the runs are identical.
+
+Timing (one down-up round trip per cycle): the broadcast of cycle t carries ML(t) and the credit
+of cycle t-1; partitions apply the credit, report their statistics, match ML(t) and answer with
+their top-L candidates.  A GA round, when the detector fires at the end of cycle t, first asks
+for nominations (applying credit(t)), then its children travel with the broadcast of t+1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from alecsys_net.exchange import (
+    NO_POSTER,
+    Candidates,
+    ChildSpec,
+    Credit,
+    CycleDown,
+    CycleUp,
+    Nominations,
+    NominateRequest,
+    SliceStats,
+)
+from alecsys_net.genetic import plan_children
+from alecsys_net.params import ICSParams
+from alecsys_net.population import Population, from_fixed_point
+from alecsys_net.steady_state import SteadyStateDetector
+
+TAG_DETECTOR = 0b00
+TAG_INTERNAL = 0b01
+TAG_CAUSED_ACTION = 0b10
+
+
+class Backend(Protocol):
+    """Where the partitions live; every call returns the merged answer of all of them."""
+
+    def cycle(self, down: CycleDown) -> CycleUp: ...
+
+    def nominate(self, request: NominateRequest) -> Nominations: ...
+
+    def population(self) -> Population: ...
+
+    def close(self) -> None: ...
+
+
+@dataclass(slots=True)
+class Decision:
+    """The outcome of one cycle's auction."""
+
+    action: int | None
+    """The applied motor message's effector bits, or None when no motor message won."""
+    winners: Candidates
+    motor: np.ndarray
+    survived: np.ndarray
+    caused: np.ndarray
+
+
+@dataclass
+class CoordinatorState:
+    """Everything the coordinator must keep to continue a run exactly (checkpointable)."""
+
+    cycle: int = 0
+    next_gid: int = 0
+    carried: list[tuple[int, int]] = field(default_factory=list)
+    """(message, poster gid) posted by last cycle's winners, best first."""
+    pending_credit: Credit | None = None
+    pending_children: tuple[ChildSpec, ...] = ()
+    energy_history: list[int] = field(default_factory=list)
+    ga_rounds: int = 0
+    mutespec_rounds: int = 0
+    last_ga_cycle: int = -1
+
+
+class ClassifierSystem:
+    """One ICS driven cycle by cycle: `decide(detector messages)`, then `reinforce(r)`."""
+
+    def __init__(self, params: ICSParams, seed: int, backend: Backend,
+                 state: CoordinatorState | None = None) -> None:
+        self.params = params
+        self.seed = seed
+        self.backend = backend
+        self.state = state or CoordinatorState(next_gid=params.population)
+        self.frozen = False
+        self.detector = SteadyStateDetector(params.steady_window)
+        self.detector.history.extend(self.state.energy_history)
+        self.stats = SliceStats(0, 0, 0)
+        self._ml_posters: list[int] = []
+        self._decision: Decision | None = None
+        tag_shift = params.k - params.tag_bits
+        self._tag_mask = ((1 << params.tag_bits) - 1) << tag_shift
+        self._tag_shift = tag_shift
+        self._effector_mask = (1 << params.effector_bits) - 1
+
+    # -- the cycle -------------------------------------------------------------------------
+    def decide(self, detector_messages: Sequence[int]) -> Decision:
+        """Steps 1-4 and 7 of section 3.2.1: broadcast ML, gather, auction, effector."""
+        st = self.state
+        room = max(0, self.params.message_list - len(detector_messages))
+        internal = st.carried[:room]
+        messages = tuple(int(m) for m in detector_messages) + tuple(m for m, _ in internal)
+        self._ml_posters = [NO_POSTER] * len(detector_messages) + [g for _, g in internal]
+        down = CycleDown(st.cycle, messages, st.pending_credit, st.pending_children)
+        st.pending_credit, st.pending_children = None, ()
+        up = self.backend.cycle(down)
+        self._observe(up.stats)
+        self._decision = self._effector(up.candidates)
+        return self._decision
+
+    def reinforce(self, reward: float) -> None:
+        """Steps 5-9: payments, reinforcement, taxes (as credit), then maybe a GA round."""
+        decision = self._decision
+        if decision is None:
+            raise RuntimeError("reinforce() called without decide()")
+        self._decision = None
+        st = self.state
+        st.carried = self._post(decision)
+        if not self.frozen:
+            credit = self._credit(decision, reward)
+            if self._ga_due():
+                self._ga_round(credit)
+            else:
+                st.pending_credit = credit
+        st.energy_history = list(self.detector.history)
+        st.cycle += 1
+
+    # -- EFprocess -------------------------------------------------------------------------
+    def _effector(self, winners: Candidates) -> Decision:
+        n = len(winners)
+        actions = winners.action.astype(np.int64)
+        if self.params.tag_bits:
+            motor = ((actions >> (self.params.k - 1)) & 1).astype(bool)
+        else:
+            motor = np.ones(n, dtype=bool)
+        applied: int | None = None
+        survived = np.ones(n, dtype=bool)
+        if np.any(motor):
+            applied = int(actions[int(np.argmax(motor))]) & self._effector_mask
+            survived = ~motor | ((actions & self._effector_mask) == applied)
+        return Decision(applied, winners, motor, survived, motor & survived)
+
+    def _post(self, d: Decision) -> list[tuple[int, int]]:
+        """Surviving winners post their actions, re-tagged, as next cycle's internal messages."""
+        out = []
+        for i in np.flatnonzero(d.survived):
+            action = int(d.winners.action[i])
+            if self.params.tag_bits:
+                tag = TAG_CAUSED_ACTION if d.caused[i] else TAG_INTERNAL
+                action = (action & ~self._tag_mask) | (tag << self._tag_shift)
+            out.append((action, int(d.winners.gid[i])))
+        return out
+
+    def _credit(self, d: Decision, reward: float) -> Credit:
+        """Bucket brigade: each surviving winner pays its bid to the posters of the messages
+        that matched its conditions; the winners that caused the action share the reward."""
+        deltas: dict[int, float] = {}
+        winner_gids: set[int] = set()
+        causers = np.flatnonzero(d.caused)
+        share = reward / len(causers) if len(causers) else 0.0
+        for i in np.flatnonzero(d.survived):
+            gid = int(d.winners.gid[i])
+            winner_gids.add(gid)
+            bid = float(d.winners.bid[i])
+            deltas[gid] = deltas.get(gid, 0.0) - bid + (share if d.caused[i] else 0.0)
+            matched = int(d.winners.match1[i]) | int(d.winners.match2[i])
+            posters = sorted({self._ml_posters[j] for j in range(len(self._ml_posters))
+                              if (matched >> j) & 1 and self._ml_posters[j] != NO_POSTER})
+            for poster in posters:
+                deltas[poster] = deltas.get(poster, 0.0) + bid / len(posters)
+        gids = sorted(deltas)
+        return Credit(self.state.cycle, np.array(gids, dtype=np.int64),
+                      np.array([deltas[g] for g in gids]),
+                      np.array([g in winner_gids for g in gids], dtype=bool))
+
+    # -- GAprocess -------------------------------------------------------------------------
+    def _observe(self, stats: SliceStats) -> None:
+        self.stats = stats
+        self._steady = self.detector.observe(stats.energy_fx)
+
+    def _ga_due(self) -> bool:
+        p, st = self.params, self.state
+        if not (p.ga or p.mutespec) or not self._steady:
+            return False
+        return st.last_ga_cycle < 0 or st.cycle - st.last_ga_cycle >= p.min_ga_interval
+
+    def _ga_round(self, credit: Credit) -> None:
+        p, st = self.params, self.state
+        n_children = p.children_per_ga if p.ga else 0
+        request = NominateRequest(st.cycle, credit, n_children, n_children + 2)
+        nominations = self.backend.nominate(request)
+        if not p.ga:
+            nominations = nominations._replace(parent_gid=nominations.parent_gid[:0])
+        children = plan_children(nominations, p, self.seed, st.cycle, st.next_gid)
+        st.next_gid += len(children)
+        st.pending_children = tuple(children)
+        st.ga_rounds += 1
+        st.mutespec_rounds += any(c.mutespec_position >= 0 for c in children)
+        st.last_ga_cycle = st.cycle
+        self.detector.restart()
+
+    # -- views -----------------------------------------------------------------------------
+    @property
+    def energy(self) -> float:
+        return from_fixed_point(self.stats.energy_fx)
+
+    def flush(self) -> None:
+        """Apply pending credit and GA children now (before gathering or saving); the run
+        continues exactly as if it had not been flushed."""
+        st = self.state
+        if st.pending_credit is not None or st.pending_children:
+            self.backend.cycle(CycleDown(st.cycle, (), st.pending_credit, st.pending_children))
+            st.pending_credit, st.pending_children = None, ()
+
+    def population(self) -> Population:
+        """The whole population, gathered after a flush."""
+        self.flush()
+        return self.backend.population()

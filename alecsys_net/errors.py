@@ -1,0 +1,23 @@
+"""Error types shared by every layer, so that each edge can report bad input clearly."""
+
+from __future__ import annotations
+
+
+class AlecsysError(Exception):
+    """Base class of every error this project raises on purpose."""
+
+
+class CliError(AlecsysError):
+    """A user error on the command line: printed without a traceback, exit code 2."""
+
+
+class ConfigError(AlecsysError, ValueError):
+    """A parameter or configuration value is missing, of the wrong type or out of range."""
+
+
+class RuleFormatError(AlecsysError, ValueError):
+    """A rule string in the paper's notation is malformed."""
+
+
+class PopulationFileError(AlecsysError, ValueError):
+    """A population file is truncated, corrupt or of an unsupported version."""

@@ -1,0 +1,187 @@
+"""The GA and mutespec: selection by keys, pairing, crossover at a COP, mutation (section 3.1,
+3.2.1 'The rule discovery system').
+
+Selection is a hierarchical auction: every partition nominates its best keys and its weakest
+rules, the merge keeps the global best, so the outcome is the same for any partitioning.
+Children are made by `make_child` from their parents' copies, where the child's position lives;
+every random draw is keyed by the child's fresh global id.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from alecsys_net import rng
+from alecsys_net.exchange import ChildSpec, Nominations
+from alecsys_net.notation import Rule
+from alecsys_net.params import ICSParams
+from alecsys_net.population import F64, I64, Population, fixed_point_sum, from_fixed_point
+
+DONT_CARE = 2
+"""Symbol code of '#' in a rule's symbol vector (0 and 1 stand for themselves)."""
+
+
+def rule_symbols(rule: Rule, k: int) -> list[int]:
+    """The rule as 3k symbols (cond1, cond2, action), MSB first; '#' is DONT_CARE."""
+    out: list[int] = []
+    for care, value in ((rule.care1, rule.value1), (rule.care2, rule.value2)):
+        for bit in range(k - 1, -1, -1):
+            out.append((value >> bit) & 1 if (care >> bit) & 1 else DONT_CARE)
+    out.extend((rule.action >> bit) & 1 for bit in range(k - 1, -1, -1))
+    return out
+
+
+def symbols_rule(symbols: list[int], k: int) -> Rule:
+    masks = []
+    for start in (0, k):
+        care = value = 0
+        for s in symbols[start:start + k]:
+            care = (care << 1) | (s != DONT_CARE)
+            value = (value << 1) | (s == 1)
+        masks.extend((care, value))
+    action = 0
+    for s in symbols[2 * k:]:
+        action = (action << 1) | s
+    return Rule(masks[0], masks[1], masks[2], masks[3], action)
+
+
+def crossover(a: Rule, b: Rule, point: int, k: int) -> tuple[Rule, Rule]:
+    """One-point crossover over the 3k-symbol strings: symbols before `point` come from one
+    parent, the rest from the other."""
+    sa, sb = rule_symbols(a, k), rule_symbols(b, k)
+    return (symbols_rule(sa[:point] + sb[point:], k), symbols_rule(sb[:point] + sa[point:], k))
+
+
+def mutate(rule: Rule, p_mutation: float, seed: int, cycle: int, child_gid: int, k: int) -> Rule:
+    """Per-symbol mutation keyed by the child's gid: a condition symbol becomes one of the other
+    two symbols, an action bit flips."""
+    key = rng.base_key(seed, rng.Stream.MUTATION, cycle)
+    draws = rng.uniform_grid(key, np.array([child_gid], np.int64), 6 * k)[0]
+    symbols = rule_symbols(rule, k)
+    for i in range(3 * k):
+        if draws[i] > p_mutation:
+            continue
+        if i < 2 * k:
+            others = [s for s in (0, 1, DONT_CARE) if s != symbols[i]]
+            symbols[i] = others[int(draws[3 * k + i] <= 0.5)]
+        else:
+            symbols[i] ^= 1
+    return symbols_rule(symbols, k)
+
+
+def make_child(spec: ChildSpec, params: ICSParams, seed: int, cycle: int) -> Rule:
+    """The child described by `spec`; the same spec gives the same rule wherever it is made."""
+    k = params.k
+    if spec.mutespec_position >= 0:
+        symbols = rule_symbols(spec.parent_a, k)
+        symbols[spec.mutespec_position] = spec.mutespec_value
+        return symbols_rule(symbols, k)
+    if spec.crossover_point > 0:
+        pair = crossover(spec.parent_a, spec.parent_b, spec.crossover_point, k)
+        child = pair[1] if spec.second else pair[0]
+    else:
+        child = spec.parent_b if spec.second else spec.parent_a
+    return mutate(child, params.p_mutation, seed, cycle, spec.child_gid, k) if spec.mutate \
+        else child
+
+
+def selection_keys(strength: F64, gid: I64, seed: int, cycle: int) -> F64:
+    """Efraimidis-Spirakis keys log(u)/w: the largest keys form a strength-weighted sample
+    without replacement; rules of strength <= 0 get -inf and are never chosen."""
+    key = rng.base_key(seed, rng.Stream.SELECT, cycle)
+    u = rng.uniform(key, gid)
+    with np.errstate(divide="ignore"):
+        keys = np.where(strength > 0, np.log(u) / np.where(strength > 0, strength, 1.0), -np.inf)
+    return keys
+
+
+def rule_at(pop: Population, row: int) -> Rule:
+    return Rule(int(pop.care1[row]), int(pop.value1[row]), int(pop.care2[row]),
+                int(pop.value2[row]), int(pop.action[row]))
+
+
+def nominate(pop: Population, seed: int, cycle: int, parents: int, weak: int) -> Nominations:
+    """A partition's share of GA step 1: its best `parents` keys and its `weak` weakest rules,
+    plus its variance statistics for mutespec."""
+    keys = selection_keys(pop.strength, pop.gid, seed, cycle)
+    eligible = np.flatnonzero(np.isfinite(keys))
+    order = eligible[np.lexsort((pop.gid[eligible], -keys[eligible]))][:parents]
+    weak_order = np.lexsort((pop.gid, pop.strength))[:weak]
+    var = pop.variance()
+    has = pop.var_n >= 2
+    if np.any(has):
+        rows = np.flatnonzero(has)
+        best = rows[np.lexsort((pop.gid[rows], -var[rows]))[0]]
+        max_var, max_gid = float(var[best]), int(pop.gid[best])
+        max_rule: Rule | None = rule_at(pop, int(best))
+        max_strength = float(pop.strength[best])
+    else:
+        max_var, max_gid, max_rule, max_strength = -1.0, -1, None, 0.0
+    return Nominations(
+        pop.gid[order].copy(), keys[order].copy(), pop.strength[order].copy(),
+        tuple(rule_at(pop, int(r)) for r in order),
+        pop.gid[weak_order].copy(), pop.strength[weak_order].copy(),
+        fixed_point_sum(var[has]), int(np.count_nonzero(has)), max_var, max_gid, max_rule,
+        max_strength)
+
+
+def merge_nominations(parts: list[Nominations], parents: int, weak: int) -> Nominations:
+    gid = np.concatenate([p.parent_gid for p in parts])
+    key = np.concatenate([p.parent_key for p in parts])
+    strength = np.concatenate([p.parent_strength for p in parts])
+    rules = [r for p in parts for r in p.parent_rules]
+    order = np.lexsort((gid, -key))[:parents]
+    wgid = np.concatenate([p.weak_gid for p in parts])
+    wstr = np.concatenate([p.weak_strength for p in parts])
+    worder = np.lexsort((wgid, wstr))[:weak]
+    best = max(parts, key=lambda p: (p.max_variance, -p.max_variance_gid))
+    return Nominations(
+        gid[order], key[order], strength[order], tuple(rules[int(i)] for i in order),
+        wgid[worder], wstr[worder], sum(p.variance_sum_fx for p in parts),
+        sum(p.variance_count for p in parts), best.max_variance, best.max_variance_gid,
+        best.max_variance_rule, best.max_variance_strength)
+
+
+def plan_children(nom: Nominations, params: ICSParams, seed: int, cycle: int,
+                  next_gid: int) -> list[ChildSpec]:
+    """GA steps 2-3 at the coordinator: pair parents in key order, draw COPs, assign fresh ids
+    and replacement positions; then mutespec on the rule of highest variance."""
+    k = params.k
+    pairs = len(nom.parent_gid) // 2
+    weak = [int(g) for g in nom.weak_gid]
+    children: list[ChildSpec] = []
+    for j in range(pairs):
+        a, b = nom.parent_rules[2 * j], nom.parent_rules[2 * j + 1]
+        strength = (float(nom.parent_strength[2 * j]) + float(nom.parent_strength[2 * j + 1])) / 2
+        do_cross = rng.scalar_uniform(seed, rng.Stream.PAIR, cycle, j) <= params.p_crossover
+        point = 1 + rng.scalar_int(seed, rng.Stream.CROSSOVER_POINT, cycle, j, 3 * k - 1) \
+            if do_cross else 0
+        for second in (False, True):
+            if len(children) >= len(weak):
+                break
+            children.append(ChildSpec(weak[len(children)], next_gid + len(children), a, b,
+                                      point, second, True, strength, -1, 0))
+    spec = _mutespec(nom, params, seed, cycle)
+    if spec is not None and len(children) + 2 <= len(weak):
+        position, rule, strength = spec
+        for value in (0, 1):
+            children.append(ChildSpec(weak[len(children)], next_gid + len(children), rule, rule,
+                                      0, False, False, strength, position, value))
+    return children
+
+
+def _mutespec(nom: Nominations, params: ICSParams, seed: int,
+              cycle: int) -> tuple[int, Rule, float] | None:
+    """(symbol position, rule, strength) when the highest-variance rule is at least K times the
+    mean variance and has a '#' to specialise; else None."""
+    if not params.mutespec or nom.max_variance_rule is None or nom.variance_count == 0:
+        return None
+    mean = from_fixed_point(nom.variance_sum_fx) / nom.variance_count
+    if nom.max_variance <= 0 or nom.max_variance < params.mutespec_k * mean:
+        return None
+    symbols = rule_symbols(nom.max_variance_rule, params.k)
+    hashes = [i for i in range(2 * params.k) if symbols[i] == DONT_CARE]
+    if not hashes:
+        return None
+    pick = rng.scalar_int(seed, rng.Stream.MUTESPEC, cycle, nom.max_variance_gid, len(hashes))
+    return hashes[pick], nom.max_variance_rule, nom.max_variance_strength

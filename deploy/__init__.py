@@ -1,0 +1,1 @@
+"""Deploy: YAML fleet topologies and the launcher."""

@@ -1,0 +1,1 @@
+"""Robot bridge: serial link to the AutoNoMouse and the bench robot."""

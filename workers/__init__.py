@@ -1,0 +1,1 @@
+"""CF worker processes: each holds one slice of a classifier population."""
