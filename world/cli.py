@@ -1,0 +1,81 @@
+"""`alecsys world-demo` and `alecsys world`: argparse only here, the work happens in handlers."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from alecsys_net.errors import CliError
+
+POLICIES = ("scripted", "random")
+
+
+def register(subparsers: Any) -> None:
+    """Add the world's sub-commands to the `alecsys` parser."""
+    demo = subparsers.add_parser("world-demo", help="run a hand-written controller in the world")
+    demo.add_argument("--policy", default="scripted", help="scripted | random")
+    demo.add_argument("--cycles", type=int, default=2000, help="moves to make (>= 1)")
+    demo.add_argument("--seed", type=int, default=0, help="world and controller seed")
+    demo.add_argument("--gif", default=None, help="write an animation of the run here")
+    demo.add_argument("--png", default=None, help="write the last frame here")
+    demo.add_argument("--gif-every", type=int, default=2, help="keep one frame in N for --gif")
+    demo.add_argument("--json", action="store_true", help="print one JSON object")
+    demo.set_defaults(handler=run_demo)
+
+    service = subparsers.add_parser("world", help="serve the world over Zenoh")
+    service.add_argument("--run", required=True, help="run name (key prefix alecsys/<run>/world)")
+    service.add_argument("--listen", action="append", default=[], help="Zenoh endpoint to listen on")
+    service.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to join")
+    service.set_defaults(handler=run_service)
+
+
+def _check_demo_args(args: argparse.Namespace) -> None:
+    if args.policy not in POLICIES:
+        raise CliError(f"--policy must be one of {', '.join(POLICIES)}, got {args.policy!r}")
+    if args.cycles < 1:
+        raise CliError(f"--cycles must be >= 1, got {args.cycles}")
+    if args.seed < 0:
+        raise CliError(f"--seed must be >= 0, got {args.seed}")
+    if args.gif_every < 1:
+        raise CliError(f"--gif-every must be >= 1, got {args.gif_every}")
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    """Run a controller for --cycles moves and report P, P_play and P_hide."""
+    _check_demo_args(args)
+    import json
+
+    from world.demo import run_controller
+
+    counter, frames, last = run_controller(args.policy, args.cycles, args.seed,
+                                           keep_frames=args.gif is not None,
+                                           frame_every=args.gif_every)
+    if args.gif is not None:
+        from world.render import save_gif
+
+        save_gif(frames, args.gif, fps=10)
+    if args.png is not None:
+        from world.render import save_png
+
+        save_png(last, args.png)
+    result = counter.as_dict()
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{args.policy} controller, seed {args.seed}, {result['cycles']} cycles: "
+              f"P={_fmt(result['P'])} P_play={_fmt(result['P_play'])} "
+              f"P_hide={_fmt(result['P_hide'])}")
+    return 0
+
+
+def _fmt(value: float | int | None) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
+
+
+def run_service(args: argparse.Namespace) -> int:
+    """Serve reset/step/state for one run until interrupted."""
+    if not args.listen and not args.connect:
+        raise CliError("world: give at least one --listen or --connect endpoint")
+    from world.service import serve_forever
+
+    return serve_forever(args.run, tuple(args.listen), tuple(args.connect))

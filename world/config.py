@@ -1,0 +1,99 @@
+"""World parameters: one frozen record, checked once, so the simulator never meets a bad value.
+
+Lengths are in arena units; one motor step is `step_length` units. The paper gives no sizes; the
+defaults below are argued in docs/world.md (the scripted controller must be able to reach
+P >= 0.95 with only the seven sensor bits).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Literal
+
+from alecsys_net.errors import ConfigError
+
+PlayJudge = Literal["move", "chase"]
+PLAY_JUDGES: tuple[str, ...] = ("move", "chase")
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Geometry, speeds and schedules of the simulated AutoNoMouse world (paper 4.1-4.3)."""
+
+    arena_width: float = 100.0
+    """Arena size along x (units). 50 top-speed moves across."""
+    arena_height: float = 100.0
+    """Arena size along y (units)."""
+    step_length: float = 1.0
+    """Distance one wheel travels for one motor step (units); top speed is 2 steps/cycle."""
+    wheel_base: float = 2.0
+    """Distance between the wheels (units): a one-step wheel difference turns 0.5 rad."""
+    light_speed: float = 2.0
+    """Light speed (units/cycle); the paper sets it equal to the mouse's top speed, 2 steps."""
+    light_close: float = 4.0
+    """The light is *close* when nearer than this (units), *far* otherwise."""
+    lair_size: float = 10.0
+    """Side of the square lair in the upper-right corner (units)."""
+    lair_close: float = 5.0
+    """The lair is *close* (the mouse is in it) when its centre is nearer than this (units)."""
+    predator_period: int = 200
+    """Cycles between two appearances of the predator (start to start, before jitter)."""
+    predator_duration: int = 50
+    """Cycles the predator stays once it appears."""
+    predator_jitter: int = 20
+    """Each absence is drawn uniformly in period - duration +- jitter cycles (0 = strictly periodic)."""
+    episode_length: int = 1000
+    """Cycles before the Gymnasium environment truncates an episode."""
+    play_judge: PlayJudge = "move"
+    """What RP-play compares: "move" = the mouse's move against the light it saw (default);
+    "chase" = the distance after the whole cycle (light moved too) against the one before."""
+
+    def __post_init__(self) -> None:
+        for name in ("arena_width", "arena_height", "step_length", "wheel_base", "light_speed",
+                     "light_close", "lair_size", "lair_close"):
+            _require_positive_float(name, getattr(self, name))
+        for name in ("predator_period", "predator_duration", "episode_length"):
+            _require_int(name, getattr(self, name), minimum=1)
+        _require_int("predator_jitter", self.predator_jitter, minimum=0)
+        if self.predator_duration >= self.predator_period:
+            raise ConfigError(f"predator_duration={self.predator_duration!r} must be shorter than "
+                              f"predator_period={self.predator_period!r}")
+        gap = self.predator_period - self.predator_duration
+        if self.predator_jitter >= gap:
+            raise ConfigError(f"predator_jitter={self.predator_jitter!r} must be below "
+                              f"predator_period - predator_duration = {gap}")
+        if self.lair_size > min(self.arena_width, self.arena_height):
+            raise ConfigError(f"lair_size={self.lair_size!r} does not fit in the arena")
+        if self.play_judge not in PLAY_JUDGES:
+            raise ConfigError(f"play_judge={self.play_judge!r} is not one of {PLAY_JUDGES}")
+
+    @property
+    def lair_centre(self) -> tuple[float, float]:
+        """Centre of the lair, the point RP-hide measures distances to."""
+        half = self.lair_size / 2.0
+        return (self.arena_width - half, self.arena_height - half)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-typed copy, for msgpack/JSON."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> WorldConfig:
+        """Inverse of `to_dict`; unknown keys are an error rather than silently dropped."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ConfigError(f"unknown world config field(s): {', '.join(unknown)}")
+        return cls(**data)
+
+
+def _require_positive_float(name: str, value: object) -> None:
+    ok = isinstance(value, int | float) and not isinstance(value, bool)
+    if not ok or not math.isfinite(float(value)) or float(value) <= 0:  # type: ignore[arg-type]
+        raise ConfigError(f"{name}={value!r} must be a finite number > 0")
+
+
+def _require_int(name: str, value: object, minimum: int) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+        raise ConfigError(f"{name}={value!r} must be an integer >= {minimum}")

@@ -1,0 +1,38 @@
+"""Run a hand-written controller in the world and measure P (the engine of `world-demo`)."""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from world.config import WorldConfig
+from world.controllers import CONTROLLERS
+from world.reinforcement import PerformanceCounter
+from world.sim import World
+
+TRAIL = 200
+
+
+def run_controller(policy: str, cycles: int, seed: int, config: WorldConfig | None = None,
+                   keep_frames: bool = False, frame_every: int = 1,
+                   ) -> tuple[PerformanceCounter, list[np.ndarray], np.ndarray | None]:
+    """Counter over `cycles` moves, kept frames, and the last frame (drawn only if needed)."""
+    from world.render import draw_frame
+
+    cfg = config if config is not None else WorldConfig()
+    world, controller = World(cfg), CONTROLLERS[policy]
+    rng = np.random.default_rng([seed, 1])
+    sensors = world.reset(seed)
+    counter = PerformanceCounter()
+    trail: deque[tuple[float, float]] = deque(maxlen=TRAIL)
+    frames: list[np.ndarray] = []
+    for _ in range(cycles):
+        outcome = world.step(*controller(sensors, rng))
+        counter.record(outcome)
+        sensors = outcome.sensors
+        trail.append((outcome.scene.mouse.x, outcome.scene.mouse.y))
+        if keep_frames and outcome.cycle % frame_every == 0:
+            frames.append(draw_frame(cfg, outcome.scene, list(trail)))
+    last = draw_frame(cfg, world.scene(), list(trail))
+    return counter, frames, last

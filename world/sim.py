@@ -1,0 +1,246 @@
+"""The arena, the moving light, the predator and the mouse: one deterministic cycle at a time.
+
+A cycle: the mouse senses (pose, light, lair, predator) -> the controller picks (left, right)
+-> the mouse moves (clamped to the arena) -> the light moves (bouncing off walls) -> the
+predator schedule advances. `step` reports what RP-play and RP-hide need to judge the move.
+All randomness (start positions, predator jitter) comes from one numpy Generator seeded by
+`reset(seed)`, and `state_dict`/`load_state` capture it, so runs replay and resume exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from world.config import WorldConfig
+from world.motion import STAY, Pose, clamp, move
+from world.sensors import Region, Sensors, region_of
+
+STATE_SCHEMA = 1
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything a picture of one instant needs (plain floats, cheap to send)."""
+
+    mouse: Pose
+    light: tuple[float, float]
+    predator: bool
+    cycle: int
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """The result of one move, with the verdicts of the reinforcement programs (paper 4.6).
+
+    `predator`, `play_ok` and `hide_ok` refer to the situation the mouse sensed before moving,
+    so a reactive controller is judged on exactly the bits it saw.
+    """
+
+    sensors: Sensors
+    play_ok: bool
+    hide_ok: bool
+    predator: bool
+    scene: Scene
+
+    @property
+    def global_ok(self) -> bool:
+        """Correct with respect to the current goal: hide when the predator is heard, else play."""
+        return self.hide_ok if self.predator else self.play_ok
+
+    @property
+    def cycle(self) -> int:
+        """Cycles completed after this move."""
+        return self.scene.cycle
+
+
+class World:
+    """The simulated AutoNoMouse world; `reset(seed)` before the first `step`."""
+
+    def __init__(self, config: WorldConfig | None = None) -> None:
+        self.config = config if config is not None else WorldConfig()
+        self._rng = np.random.default_rng(0)
+        self._pose = Pose(0.0, 0.0, 0.0)
+        self._light = (0.0, 0.0)
+        self._velocity = (0.0, 0.0)
+        self._predator = False
+        self._toggle_at = 0
+        self._cycle = 0
+        self._ready = False
+
+    # --- public API -------------------------------------------------------------------------
+    def reset(self, seed: int) -> Sensors:
+        """Start a new run: random mouse pose and light start/direction, predator absent."""
+        cfg = self.config
+        self._rng = np.random.default_rng(seed)
+        self._pose = Pose(self._uniform(cfg.arena_width), self._uniform(cfg.arena_height),
+                          float(self._rng.uniform(-math.pi, math.pi)))
+        self._light = (self._uniform(cfg.arena_width), self._uniform(cfg.arena_height))
+        angle = float(self._rng.uniform(-math.pi, math.pi))
+        self._velocity = (cfg.light_speed * math.cos(angle), cfg.light_speed * math.sin(angle))
+        self._predator = False
+        self._cycle = 0
+        self._toggle_at = self._absence()
+        self._ready = True
+        return self.sensors()
+
+    def step(self, left: int, right: int) -> StepOutcome:
+        """Apply one motor command pair (each 0..3) and advance the world one cycle."""
+        if not self._ready:
+            raise RuntimeError("World.step() before reset(seed)")
+        before = self.sensors()
+        start = self._pose
+        light0 = self._light
+        self._pose = self._clamped(move(start, left, right, self.config.step_length,
+                                        self.config.wheel_base))
+        self._advance_light()
+        play_ok = self._judge_play(start, light0)
+        hide_ok = self._judge_hide(start, before.lair_far, left, right)
+        self._cycle += 1
+        self._advance_predator()
+        return StepOutcome(self.sensors(), play_ok, hide_ok, before.predator, self.scene())
+
+    def sensors(self) -> Sensors:
+        """The seven sensor bits for the current state."""
+        cfg = self.config
+        x, y, heading = self._pose
+        lx, ly = self._light
+        cx, cy = cfg.lair_centre
+        return Sensors(
+            light_pos=region_of(lx - x, ly - y, heading),
+            light_far=math.hypot(lx - x, ly - y) >= cfg.light_close,
+            lair_pos=region_of(cx - x, cy - y, heading),
+            lair_far=math.hypot(cx - x, cy - y) >= cfg.lair_close,
+            predator=self._predator,
+        )
+
+    def scene(self) -> Scene:
+        """Positions for drawing."""
+        return Scene(self._pose, self._light, self._predator, self._cycle)
+
+    @property
+    def cycle(self) -> int:
+        """Cycles completed since reset."""
+        return self._cycle
+
+    def place(self, mouse: Pose | None = None, light: tuple[float, float] | None = None,
+              velocity: tuple[float, float] | None = None, predator: bool | None = None) -> None:
+        """Put objects at chosen places (hand-made test scenes); unspecified parts stay."""
+        if mouse is not None:
+            self._pose = Pose(float(mouse[0]), float(mouse[1]), float(mouse[2]))
+        if light is not None:
+            self._light = (float(light[0]), float(light[1]))
+        if velocity is not None:
+            self._velocity = (float(velocity[0]), float(velocity[1]))
+        if predator is not None:
+            self._predator = predator
+        self._ready = True
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to resume exactly, as msgpack-able plain types."""
+        rng_state = self._rng.bit_generator.state
+        return {
+            "schema": STATE_SCHEMA,
+            "config": self.config.to_dict(),
+            "cycle": self._cycle,
+            "mouse": list(self._pose),
+            "light": list(self._light),
+            "velocity": list(self._velocity),
+            "predator": self._predator,
+            "toggle_at": self._toggle_at,
+            "rng": _stringify_big_ints(rng_state),
+        }
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Restore a `state_dict` (the config must match this world's)."""
+        if state.get("schema") != STATE_SCHEMA:
+            raise ValueError(f"world state schema {state.get('schema')!r} != {STATE_SCHEMA}")
+        if WorldConfig.from_dict(dict(state["config"])) != self.config:
+            raise ValueError("world state was saved with a different WorldConfig")
+        self._cycle = int(state["cycle"])
+        mx, my, mh = state["mouse"]
+        self._pose = Pose(float(mx), float(my), float(mh))
+        self._light = (float(state["light"][0]), float(state["light"][1]))
+        self._velocity = (float(state["velocity"][0]), float(state["velocity"][1]))
+        self._predator = bool(state["predator"])
+        self._toggle_at = int(state["toggle_at"])
+        rng = np.random.default_rng()
+        rng.bit_generator.state = _restore_big_ints(state["rng"])
+        self._rng = rng
+        self._ready = True
+
+    # --- internals --------------------------------------------------------------------------
+    def _uniform(self, high: float) -> float:
+        return float(self._rng.uniform(0.0, high))
+
+    def _clamped(self, pose: Pose) -> Pose:
+        cfg = self.config
+        return Pose(clamp(pose.x, 0.0, cfg.arena_width), clamp(pose.y, 0.0, cfg.arena_height),
+                    pose.heading)
+
+    def _advance_light(self) -> None:
+        x, vx = _bounce(self._light[0] + self._velocity[0], self._velocity[0],
+                        self.config.arena_width)
+        y, vy = _bounce(self._light[1] + self._velocity[1], self._velocity[1],
+                        self.config.arena_height)
+        self._light, self._velocity = (x, y), (vx, vy)
+
+    def _judge_play(self, start: Pose, light0: tuple[float, float]) -> bool:
+        """RP-play: the distance to the light did not increase (see WorldConfig.play_judge)."""
+        before = math.dist((start.x, start.y), light0)
+        target = light0 if self.config.play_judge == "move" else self._light
+        return math.dist((self._pose.x, self._pose.y), target) <= before
+
+    def _judge_hide(self, start: Pose, lair_far: bool, left: int, right: int) -> bool:
+        """RP-hide: lair far -> the move got nearer its centre; lair close -> the mouse stayed."""
+        if not lair_far:
+            return left == STAY and right == STAY
+        centre = self.config.lair_centre
+        return math.dist((self._pose.x, self._pose.y), centre) < math.dist((start.x, start.y),
+                                                                           centre)
+
+    def _advance_predator(self) -> None:
+        if self._cycle < self._toggle_at:
+            return
+        self._predator = not self._predator
+        wait = self.config.predator_duration if self._predator else self._absence()
+        self._toggle_at = self._cycle + wait
+
+    def _absence(self) -> int:
+        cfg = self.config
+        gap = cfg.predator_period - cfg.predator_duration
+        jitter = int(self._rng.integers(-cfg.predator_jitter, cfg.predator_jitter + 1))
+        return gap + jitter
+
+
+def _bounce(pos: float, vel: float, size: float) -> tuple[float, float]:
+    """Reflect a coordinate that left [0, size] back inside, flipping its velocity each time."""
+    while pos < 0.0 or pos > size:
+        if pos < 0.0:
+            pos, vel = -pos, -vel
+        else:
+            pos, vel = 2.0 * size - pos, -vel
+    return pos, vel
+
+
+def _stringify_big_ints(value: Any) -> Any:
+    """msgpack holds at most 64-bit ints; PCG64's 128-bit state travels as decimal strings."""
+    if isinstance(value, dict):
+        return {k: _stringify_big_ints(v) for k, v in value.items()}
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 2**63:
+        return {"bigint": str(value)}
+    return value
+
+
+def _restore_big_ints(value: Any) -> Any:
+    if isinstance(value, dict):
+        if set(value) == {"bigint"}:
+            return int(value["bigint"])
+        return {k: _restore_big_ints(v) for k, v in value.items()}
+    return value
+
+
+__all__ = ["Region", "Scene", "Sensors", "StepOutcome", "World"]
