@@ -24,7 +24,8 @@ def register(subparsers: Any) -> None:
 
     service = subparsers.add_parser("world", help="serve the world over Zenoh")
     service.add_argument("--run", required=True, help="run name (key prefix alecsys/<run>/world)")
-    service.add_argument("--listen", action="append", default=[], help="Zenoh endpoint to listen on")
+    service.add_argument("--listen", action="append", default=[],
+                         help="Zenoh endpoint to listen on")
     service.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to join")
     service.set_defaults(handler=run_service)
 

@@ -42,7 +42,7 @@ class WorldConfig:
     predator_duration: int = 50
     """Cycles the predator stays once it appears."""
     predator_jitter: int = 20
-    """Each absence is drawn uniformly in period - duration +- jitter cycles (0 = strictly periodic)."""
+    """Each absence lasts period - duration +- jitter cycles, uniform (0 = strictly periodic)."""
     episode_length: int = 1000
     """Cycles before the Gymnasium environment truncates an episode."""
     play_judge: PlayJudge = "move"

@@ -16,8 +16,8 @@ TRAIL = 200
 
 def run_controller(policy: str, cycles: int, seed: int, config: WorldConfig | None = None,
                    keep_frames: bool = False, frame_every: int = 1,
-                   ) -> tuple[PerformanceCounter, list[np.ndarray], np.ndarray | None]:
-    """Counter over `cycles` moves, kept frames, and the last frame (drawn only if needed)."""
+                   ) -> tuple[PerformanceCounter, list[np.ndarray], np.ndarray]:
+    """Counter over `cycles` moves, the kept frames, and a picture of the final state."""
     from world.render import draw_frame
 
     cfg = config if config is not None else WorldConfig()

@@ -33,7 +33,7 @@ def observation(sensors: Sensors) -> np.ndarray:
 class AutoNoMouseEnv(gym.Env[np.ndarray, np.int64]):
     """AutoNoMouse playing and hiding; reward is the global RP's reinforcement (R&P default)."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
 
     def __init__(self, config: WorldConfig | None = None, render_mode: str | None = None,
                  policy: Policy = Policy.REWARDS_AND_PUNISHMENTS,
@@ -72,7 +72,7 @@ class AutoNoMouseEnv(gym.Env[np.ndarray, np.int64]):
                 "cycle": outcome.cycle}
         return observation(outcome.sensors), float(self.rp(outcome)), False, truncated, info
 
-    def render(self) -> np.ndarray | None:  # type: ignore[override]
+    def render(self) -> np.ndarray | None:
         """An RGB frame in "rgb_array" mode, None otherwise."""
         if self.render_mode != "rgb_array":
             return None

@@ -1,4 +1,4 @@
-"""The reinforcement programs RP-play, RP-hide and the global RP, and the performance P (4.6, 5.1)."""
+"""Reinforcement programs RP-play, RP-hide, the global RP, and the performance P (4.6, 5.1)."""
 
 from __future__ import annotations
 
@@ -90,17 +90,17 @@ class PerformanceCounter:
             self.play_ok += outcome.play_ok
 
     @property
-    def P(self) -> float | None:  # noqa: N802 - the paper's name
+    def P(self) -> float | None:
         """Global performance, None before the first move."""
         return _ratio(self.global_ok, self.moves)
 
     @property
-    def P_play(self) -> float | None:  # noqa: N802
+    def P_play(self) -> float | None:
         """Performance over the moves made with no predator."""
         return _ratio(self.play_ok, self.play_moves)
 
     @property
-    def P_hide(self) -> float | None:  # noqa: N802
+    def P_hide(self) -> float | None:
         """Performance over the moves made while the predator was heard."""
         return _ratio(self.hide_ok, self.hide_moves)
 

@@ -1,0 +1,57 @@
+"""`world-demo` through the world's own registrar (the dispatcher only forwards to it)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+import world.cli
+from alecsys_net.errors import CliError
+
+
+def parse(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="alecsys")
+    world.cli.register(parser.add_subparsers(dest="command", required=True))
+    return parser.parse_args(argv)
+
+
+def test_demo_json_prints_one_object(capsys: pytest.CaptureFixture[str]) -> None:
+    args = parse(["world-demo", "--policy", "scripted", "--cycles", "300", "--seed", "1",
+                  "--json"])
+    assert args.handler(args) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert set(result) == {"P", "P_play", "P_hide", "cycles"}
+    assert result["cycles"] == 300 and result["P"] >= 0.95
+
+
+def test_demo_human_line_and_pictures(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    gif, png = tmp_path / "run.gif", tmp_path / "last.png"
+    args = parse(["world-demo", "--policy", "random", "--cycles", "20", "--gif", str(gif),
+                  "--png", str(png)])
+    assert args.handler(args) == 0
+    assert "P=" in capsys.readouterr().out
+    with Image.open(gif) as im:
+        assert im.n_frames == 10
+    with Image.open(png) as im:
+        assert im.mode == "RGB"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [(["--policy", "clever"], "--policy"), (["--cycles", "0"], "--cycles"),
+     (["--seed", "-3"], "--seed"), (["--gif-every", "0"], "--gif-every")],
+)
+def test_demo_bad_flags_are_cli_errors(argv: list[str], message: str) -> None:
+    args = parse(["world-demo", *argv])
+    with pytest.raises(CliError, match=message):
+        args.handler(args)
+
+
+def test_service_needs_an_endpoint() -> None:
+    args = parse(["world", "--run", "t"])
+    with pytest.raises(CliError, match="--listen"):
+        args.handler(args)
