@@ -18,8 +18,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
-import numpy as np
-
 from alecsys_net.exchange import (
     NO_POSTER,
     Candidates,
@@ -27,8 +25,8 @@ from alecsys_net.exchange import (
     Credit,
     CycleDown,
     CycleUp,
-    Nominations,
     NominateRequest,
+    Nominations,
     SliceStats,
 )
 from alecsys_net.genetic import plan_children
@@ -60,9 +58,10 @@ class Decision:
     action: int | None
     """The applied motor message's effector bits, or None when no motor message won."""
     winners: Candidates
-    motor: np.ndarray
-    survived: np.ndarray
-    caused: np.ndarray
+    motor: list[bool]
+    survived: list[bool]
+    """Motor winners agreeing with the applied action, and every non-motor winner."""
+    caused: list[bool]
 
 
 @dataclass
@@ -76,6 +75,7 @@ class CoordinatorState:
     pending_credit: Credit | None = None
     pending_children: tuple[ChildSpec, ...] = ()
     energy_history: list[int] = field(default_factory=list)
+    """The detector's window; filled in by `ClassifierSystem.snapshot()`."""
     ga_rounds: int = 0
     mutespec_rounds: int = 0
     last_ga_cycle: int = -1
@@ -130,33 +130,34 @@ class ClassifierSystem:
                 self._ga_round(credit)
             else:
                 st.pending_credit = credit
-        st.energy_history = list(self.detector.history)
         st.cycle += 1
 
     # -- EFprocess -------------------------------------------------------------------------
     def _effector(self, winners: Candidates) -> Decision:
-        n = len(winners)
-        actions = winners.action.astype(np.int64)
+        """Apply the best motor message; conflicting motor messages are discarded."""
         if self.params.tag_bits:
-            motor = ((actions >> (self.params.k - 1)) & 1).astype(bool)
+            top_bit = self.params.k - 1
+            motor = [(c.action >> top_bit) & 1 == 1 for c in winners]
         else:
-            motor = np.ones(n, dtype=bool)
-        applied: int | None = None
-        survived = np.ones(n, dtype=bool)
-        if np.any(motor):
-            applied = int(actions[int(np.argmax(motor))]) & self._effector_mask
-            survived = ~motor | ((actions & self._effector_mask) == applied)
-        return Decision(applied, winners, motor, survived, motor & survived)
+            motor = [True] * len(winners)
+        mask = self._effector_mask
+        applied = next((c.action & mask for c, m in zip(winners, motor, strict=True) if m), None)
+        survived = [not m or (c.action & mask) == applied
+                    for c, m in zip(winners, motor, strict=True)]
+        caused = [m and s for m, s in zip(motor, survived, strict=True)]
+        return Decision(applied, winners, motor, survived, caused)
 
     def _post(self, d: Decision) -> list[tuple[int, int]]:
         """Surviving winners post their actions, re-tagged, as next cycle's internal messages."""
         out = []
-        for i in np.flatnonzero(d.survived):
-            action = int(d.winners.action[i])
+        for c, survived, caused in zip(d.winners, d.survived, d.caused, strict=True):
+            if not survived:
+                continue
+            action = c.action
             if self.params.tag_bits:
-                tag = TAG_CAUSED_ACTION if d.caused[i] else TAG_INTERNAL
+                tag = TAG_CAUSED_ACTION if caused else TAG_INTERNAL
                 action = (action & ~self._tag_mask) | (tag << self._tag_shift)
-            out.append((action, int(d.winners.gid[i])))
+            out.append((action, c.gid))
         return out
 
     def _credit(self, d: Decision, reward: float) -> Credit:
@@ -164,22 +165,21 @@ class ClassifierSystem:
         that matched its conditions; the winners that caused the action share the reward."""
         deltas: dict[int, float] = {}
         winner_gids: set[int] = set()
-        causers = np.flatnonzero(d.caused)
-        share = reward / len(causers) if len(causers) else 0.0
-        for i in np.flatnonzero(d.survived):
-            gid = int(d.winners.gid[i])
-            winner_gids.add(gid)
-            bid = float(d.winners.bid[i])
-            deltas[gid] = deltas.get(gid, 0.0) - bid + (share if d.caused[i] else 0.0)
-            matched = int(d.winners.match1[i]) | int(d.winners.match2[i])
-            posters = sorted({self._ml_posters[j] for j in range(len(self._ml_posters))
-                              if (matched >> j) & 1 and self._ml_posters[j] != NO_POSTER})
+        n_causers = sum(d.caused)
+        share = reward / n_causers if n_causers else 0.0
+        posters_of = self._ml_posters
+        for c, survived, caused in zip(d.winners, d.survived, d.caused, strict=True):
+            if not survived:
+                continue
+            winner_gids.add(c.gid)
+            deltas[c.gid] = deltas.get(c.gid, 0.0) - c.bid + (share if caused else 0.0)
+            posters = sorted({posters_of[j] for j in range(len(posters_of))
+                              if (c.matched >> j) & 1 and posters_of[j] != NO_POSTER})
             for poster in posters:
-                deltas[poster] = deltas.get(poster, 0.0) + bid / len(posters)
-        gids = sorted(deltas)
-        return Credit(self.state.cycle, np.array(gids, dtype=np.int64),
-                      np.array([deltas[g] for g in gids]),
-                      np.array([g in winner_gids for g in gids], dtype=bool))
+                deltas[poster] = deltas.get(poster, 0.0) + c.bid / len(posters)
+        order = sorted(deltas)
+        return Credit(self.state.cycle, order, [deltas[g] for g in order],
+                      [g in winner_gids for g in order])
 
     # -- GAprocess -------------------------------------------------------------------------
     def _observe(self, stats: SliceStats) -> None:
@@ -211,6 +211,12 @@ class ClassifierSystem:
     @property
     def energy(self) -> float:
         return from_fixed_point(self.stats.energy_fx)
+
+    def snapshot(self) -> CoordinatorState:
+        """The coordinator's state, complete, after a flush (for checkpoints)."""
+        self.flush()
+        self.state.energy_history = list(self.detector.history)
+        return self.state
 
     def flush(self) -> None:
         """Apply pending credit and GA children now (before gathering or saving); the run

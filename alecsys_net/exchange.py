@@ -10,54 +10,37 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numpy as np
-
 from alecsys_net.notation import Rule
-from alecsys_net.population import F64, I64, U64
+from alecsys_net.population import F64, I64
 
 NO_POSTER = -1
 """Poster id of a detector message: nobody is paid for it."""
 
 
-class Candidates(NamedTuple):
-    """Triggered rules competing in the auction, best first: effective bid desc, gid asc."""
+class Candidate(NamedTuple):
+    """A triggered rule competing in the auction.  Candidates travel as short lists (at most
+    L per partition), ordered best first: effective bid desc, then gid asc."""
 
-    gid: I64
-    eff_bid: F64
-    bid: F64
-    action: U64
-    match1: U64
-    """Bit j set iff condition 1 matched message j of the message list."""
-    match2: U64
+    eff_bid: float
+    gid: int
+    bid: float
+    action: int
+    matched: int
+    """Bit j set iff message j of the message list matched condition 1 or condition 2."""
 
-    @classmethod
-    def empty(cls) -> Candidates:
-        return cls(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, np.uint64),
-                   np.zeros(0, np.uint64), np.zeros(0, np.uint64))
-
-    def __len__(self) -> int:
-        return int(self.gid.shape[0])
-
-    def select(self, order: np.ndarray) -> Candidates:
-        return Candidates(*(a[order] for a in self))
+    def order_key(self) -> tuple[float, int]:
+        return (-self.eff_bid, self.gid)
 
 
-def top_candidates(c: Candidates, limit: int) -> Candidates:
-    """The best `limit` by effective bid, ties broken by the smaller global id."""
-    if len(c) == 0:
-        return c
-    order = np.lexsort((c.gid, -c.eff_bid))[:limit]
-    return c.select(order)
+Candidates = list[Candidate]
 
 
 def merge_candidates(parts: list[Candidates], limit: int) -> Candidates:
-    parts = [p for p in parts if len(p)]
-    if not parts:
-        return Candidates.empty()
-    if len(parts) == 1:
-        return top_candidates(parts[0], limit)
-    joined = Candidates(*(np.concatenate(cols) for cols in zip(*parts, strict=True)))
-    return top_candidates(joined, limit)
+    """The global best `limit` of several ordered lists: a top-k, so any tree gives the same."""
+    nonempty = [p for p in parts if p]
+    if len(nonempty) <= 1:
+        return list(nonempty[0][:limit]) if nonempty else []
+    return sorted((c for p in nonempty for c in p), key=Candidate.order_key)[:limit]
 
 
 class SliceStats(NamedTuple):
@@ -84,6 +67,7 @@ class CycleUp(NamedTuple):
 
 
 def merge_ups(parts: list[CycleUp], limit: int) -> CycleUp:
+    """Merge subtrees' answers: what an interior worker does before forwarding up."""
     return CycleUp(parts[0].cycle, merge_candidates([p.candidates for p in parts], limit),
                    merge_stats([p.stats for p in parts]))
 
@@ -96,13 +80,9 @@ class Credit(NamedTuple):
     """
 
     cycle: int
-    gid: I64
-    delta: F64
-    winner: np.ndarray
-
-    @classmethod
-    def none(cls, cycle: int) -> Credit:
-        return cls(cycle, np.zeros(0, np.int64), np.zeros(0), np.zeros(0, bool))
+    gid: list[int]
+    delta: list[float]
+    winner: list[bool]
 
 
 class ChildSpec(NamedTuple):

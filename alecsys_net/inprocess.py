@@ -10,7 +10,7 @@ import numpy as np
 
 from alecsys_net.cfslice import CFSlice
 from alecsys_net.classifier_system import ClassifierSystem, CoordinatorState
-from alecsys_net.exchange import CycleDown, CycleUp, Nominations, NominateRequest, merge_ups
+from alecsys_net.exchange import CycleDown, CycleUp, NominateRequest, Nominations, merge_ups
 from alecsys_net.genetic import merge_nominations
 from alecsys_net.params import ICSParams
 from alecsys_net.population import Population, random_population

@@ -37,8 +37,7 @@ def mux_params(address_bits: int, **overrides: object) -> ICSParams:
 def stimulus(seed: int, cycle: int, address_bits: int) -> int:
     """The cycle's input, a pure function of (seed, cycle): the same for every engine."""
     n = input_bits(address_bits)
-    bits = rng.hash_ids(rng.base_key(seed, rng.Stream.TASK, cycle), np.zeros(1, np.int64))
-    return int(bits[0]) & ((1 << n) - 1)
+    return rng.base_key(seed, rng.Stream.TASK, cycle) & ((1 << n) - 1)
 
 
 def correct_output(message: int, address_bits: int) -> int:

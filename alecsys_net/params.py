@@ -59,7 +59,7 @@ class ICSParams:
             raise ConfigError(f"tag_bits must be 0 or 2, got {self.tag_bits!r}")
         _check_int("effector_bits", self.effector_bits, 1, self.k - self.tag_bits)
         _check_int("message_list", self.message_list, 1, 64)
-        _check_int("population", self.population, 2, 10**8)
+        _check_int("population", self.population, 1, 10**8)
         _check_int("steady_window", self.steady_window, 1, 10**6)
         _check_int("min_ga_interval", self.min_ga_interval, 0, 10**9)
         for name in ("p_dont_care", "bid_tax", "life_tax", "ga_share", "p_crossover",

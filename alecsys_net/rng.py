@@ -8,6 +8,8 @@ array.  The mixer is splitmix64's finaliser applied to a running combination of 
 from __future__ import annotations
 
 from enum import IntEnum
+from functools import lru_cache
+from statistics import NormalDist
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,13 +17,10 @@ from numpy.typing import NDArray
 _MASK64 = (1 << 64) - 1
 _GOLDEN = 0x9E3779B97F4A7C15
 _TWO_POW_MINUS_53 = 1.0 / (1 << 53)
-_TWO_POW_MINUS_32 = 1.0 / (1 << 32)
-_TWO_PI_POW_MINUS_32 = 2.0 * np.pi / (1 << 32)
 _GOLDEN_U64 = np.uint64(_GOLDEN)
-_U64_32 = np.uint64(32)
-_LOW32 = np.uint64(0xFFFFFFFF)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
-_M2 = np.uint64(0x94D049BB133111EB)
+_M2_INT = 0x94D049BB133111EB
+_M2 = np.uint64(_M2_INT)
 _S30, _S27, _S31 = np.uint64(30), np.uint64(27), np.uint64(31)
 
 
@@ -56,11 +55,14 @@ def _mix_array(x: NDArray[np.uint64]) -> NDArray[np.uint64]:
     return x ^ (x >> _S31)
 
 
+@lru_cache(maxsize=256)
+def _stream_key(seed: int, stream: int) -> int:
+    return _mix_int(_mix_int(seed + _GOLDEN) ^ (stream * _GOLDEN))
+
+
 def base_key(seed: int, stream: Stream, cycle: int) -> int:
     """Combine the scalar words once; per-id words are mixed in vectorised afterwards."""
-    h = _mix_int(seed + _GOLDEN)
-    h = _mix_int(h ^ (int(stream) * _GOLDEN))
-    return _mix_int(h ^ ((cycle & _MASK64) * 0xD1B54A32D192ED03))
+    return _mix_int(_stream_key(seed, int(stream)) ^ ((cycle & _MASK64) * 0xD1B54A32D192ED03))
 
 
 def hash_ids(key: int, ids: NDArray[np.int64], index: int = 0) -> NDArray[np.uint64]:
@@ -78,16 +80,48 @@ def uniform(key: int, ids: NDArray[np.int64], index: int = 0) -> NDArray[np.floa
     return (bits.astype(np.float64) + 1.0) * _TWO_POW_MINUS_53
 
 
-def normal(key: int, ids: NDArray[np.int64]) -> NDArray[np.float64]:
-    """Standard normal via Box-Muller on the two 32-bit halves of one hash per id.
+_NORMAL_TABLE_BITS = 16
+_NORMAL_SHIFT = np.uint64(64 - _NORMAL_TABLE_BITS)
 
-    One hash instead of two keeps the per-cycle bid noise cheap; 32 bits per uniform are
-    plenty for noise.
+
+@lru_cache(maxsize=1)
+def _normal_table() -> NDArray[np.float64]:
+    """Standard-normal quantiles at the midpoints of 2^16 equal-probability cells."""
+    n = 1 << _NORMAL_TABLE_BITS
+    inv = NormalDist().inv_cdf
+    return np.array([inv((i + 0.5) / n) for i in range(n)])
+
+
+def id_salt(ids: NDArray[np.int64]) -> NDArray[np.uint64]:
+    """A fixed 64-bit hash per id, computed once per rule so that per-cycle draws are cheap."""
+    return _mix_array(ids.astype(np.uint64) * _GOLDEN_U64)
+
+
+@lru_cache(maxsize=1)
+def normal_table_list() -> list[float]:
+    """The same quantile table as a Python list, for scalar code paths."""
+    return _normal_table().tolist()
+
+
+def normal_salted_scalar(key: int, salt: int) -> float:
+    """Exactly `normal_salted` for one id, in Python integers (uint64 arithmetic mod 2^64)."""
+    return normal_table_list()[(((salt ^ key) * _M2_INT) & _MASK64) >> (64 - _NORMAL_TABLE_BITS)]
+
+
+def normal_salted(key: int, salt: NDArray[np.uint64]) -> NDArray[np.float64]:
+    """Standard normal per (key, id), from the ids' salts: inverse CDF of the top 16 bits of
+    one multiplicative hash, by table look-up.
+
+    The bid noise is drawn every cycle for every triggered rule, so it must be cheap; 2^16
+    quantiles (tails cut at about 4.3 sigma) are plenty for auction noise.
     """
-    bits = _mix_array(ids.astype(np.uint64) * _GOLDEN_U64 ^ np.uint64(key))
-    u1 = ((bits >> _U64_32).astype(np.float64) + 1.0) * _TWO_POW_MINUS_32
-    u2 = (bits & _LOW32).astype(np.float64) * _TWO_PI_POW_MINUS_32
-    return np.sqrt(-2.0 * np.log(u1)) * np.cos(u2)
+    bits = (salt ^ np.uint64(key)) * _M2
+    return _normal_table()[(bits >> _NORMAL_SHIFT).astype(np.intp)]
+
+
+def normal(key: int, ids: NDArray[np.int64]) -> NDArray[np.float64]:
+    """`normal_salted` for ids whose salts are not at hand."""
+    return normal_salted(key, id_salt(ids))
 
 
 def uniform_grid(key: int, ids: NDArray[np.int64], width: int) -> NDArray[np.float64]:

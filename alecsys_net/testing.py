@@ -31,9 +31,19 @@ import threading
 import time
 from collections.abc import Sequence
 from types import TracebackType
-from typing import IO, Self
+from typing import IO, TYPE_CHECKING, Self
 
-__all__ = ["ProcessGroup", "free_port", "loopback_endpoint", "wait_for_line"]
+if TYPE_CHECKING:
+    from alecsys_net.transport import Subscription, Transport
+
+__all__ = [
+    "ProcessGroup",
+    "free_port",
+    "loopback_endpoint",
+    "wait_for_line",
+    "wait_served",
+    "wait_subscribed",
+]
 
 
 def free_port() -> int:
@@ -201,6 +211,55 @@ class ProcessGroup:
         tb: TracebackType | None,
     ) -> None:
         self.close()
+
+
+# --- route readiness ----------------------------------------------------------------------
+
+
+def wait_subscribed(
+    publisher: Transport, sub: Subscription, key: str, timeout: float = 10.0
+) -> None:
+    """Block until samples ``publisher`` sends on ``key`` reach ``sub``; then drain the probes.
+
+    Zenoh propagates a new subscription to remote sessions asynchronously, so a publish right
+    after ``subscribe`` may find no route yet. This probes ``key`` (which ``sub`` must match)
+    until one probe arrives, then sends an end marker and consumes everything up to it, so the
+    subscription is empty of probes afterwards. Other traffic on ``sub`` meanwhile is dropped.
+    """
+    from alecsys_net.transport import TransportTimeout
+
+    deadline = time.monotonic() + timeout
+    token = os.urandom(8).hex().encode()
+    while True:
+        publisher.publish(key, b"probe:" + token)
+        got = sub.recv(timeout=0.02)
+        if got is not None and got.payload == b"probe:" + token:
+            break
+        if time.monotonic() > deadline:
+            raise TransportTimeout(f"no route from publisher to {sub.key_expr!r} via {key!r}")
+    marker = b"end:" + token
+    publisher.publish(key, marker)
+    while True:
+        got = sub.recv(timeout=max(0.0, deadline - time.monotonic()))
+        if got is None:
+            raise TransportTimeout(f"end marker on {key!r} never arrived")
+        if got.payload == marker:
+            return
+
+
+def wait_served(
+    client: Transport, key: str, payload: bytes = b"", timeout: float = 10.0
+) -> bytes:
+    """Retry ``request(key, payload)`` until a server answers (a reply, not a timeout)."""
+    from alecsys_net.transport import TransportTimeout
+
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return client.request(key, payload, timeout=0.5)
+        except TransportTimeout:
+            if time.monotonic() > deadline:
+                raise
 
 
 # --- echo service -----------------------------------------------------------------------------

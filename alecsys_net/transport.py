@@ -35,7 +35,7 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from types import TracebackType
-from typing import NamedTuple, Protocol, Self, runtime_checkable
+from typing import NamedTuple, Self
 
 from alecsys_net.errors import AlecsysError
 
@@ -73,16 +73,26 @@ class Sample(NamedTuple):
     payload: bytes
 
 
-@runtime_checkable
-class Closeable(Protocol):
-    """Anything declared on a transport that must be undeclared (server, token)."""
+class Closeable(ABC):
+    """Anything declared on a transport that must be undeclared; a context manager too."""
 
+    @abstractmethod
     def close(self) -> None:
         """Undeclare; idempotent."""
-        ...
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
 
 
-class Subscription(ABC):
+class Subscription(Closeable):
     """A bounded FIFO of samples matching one key expression."""
 
     key_expr: str
@@ -99,19 +109,7 @@ class Subscription(ABC):
     def close(self) -> None:
         """Undeclare; idempotent. Later ``recv`` calls raise :class:`TransportClosed`."""
 
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
-
-class LivelinessWatch(ABC):
+class LivelinessWatch(Closeable):
     """The live tokens under a key expression, and the events that change that set."""
 
     key_expr: str
@@ -161,17 +159,6 @@ class LivelinessWatch(ABC):
                     f"{timeout:g} s; alive: {sorted(now)}"
                 )
             self.recv(timeout=left)
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
 
 Handler = Callable[[Sample], bytes]

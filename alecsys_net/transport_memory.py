@@ -124,7 +124,7 @@ class _Call:
     error: str | None = None
 
 
-class _MemoryServer:
+class _MemoryServer(Closeable):
     def __init__(self, owner: MemoryTransport, key_expr: str, handler: Handler) -> None:
         self.key_expr = key_expr
         self._owner = owner
@@ -166,7 +166,7 @@ class _MemoryServer:
         self._owner._forget(self)
 
 
-class _MemoryToken:
+class _MemoryToken(Closeable):
     def __init__(self, owner: MemoryTransport, key: str) -> None:
         self.key = key
         self._owner = owner

@@ -60,6 +60,8 @@ __all__ = ["ZenohConfig", "ZenohTransport", "zenoh_version"]
 
 _MODES = ("peer", "client", "router")
 _PUBLISHER_CACHE = 4096  # beyond this many distinct keys, publish through session.put
+# Error replies from our handlers carry this encoding; Zenoh's own (e.g. "Timeout") do not.
+_HANDLER_ERROR = "text/plain;alecsys-handler-error"
 
 
 def zenoh_version() -> str:
@@ -220,7 +222,7 @@ class _ZenohSubscription(Subscription):
         self._owner._forget(self)
 
 
-class _ZenohServer:
+class _ZenohServer(Closeable):
     def __init__(self, owner: ZenohTransport, key_expr: str, handler: Handler) -> None:
         self.key_expr = key_expr
         self._owner = owner
@@ -246,7 +248,9 @@ class _ZenohServer:
                     if not isinstance(out, bytes | bytearray | memoryview):
                         raise TypeError(f"handler returned {type(out).__name__}, expected bytes")
                 except Exception as exc:  # an error reply, never the end of the server
-                    query.reply_err(f"{type(exc).__name__}: {exc}".encode())
+                    query.reply_err(
+                        f"{type(exc).__name__}: {exc}".encode(), encoding=_HANDLER_ERROR
+                    )
                 else:
                     query.reply(key, bytes(out))
             except Exception:  # the querier went away or the session closed mid-reply
@@ -264,7 +268,7 @@ class _ZenohServer:
         self._owner._forget(self)
 
 
-class _ZenohToken:
+class _ZenohToken(Closeable):
     def __init__(self, owner: ZenohTransport, key: str) -> None:
         self.key = key
         self._owner = owner
@@ -436,8 +440,17 @@ class ZenohTransport(Transport):
         if ok is not None:
             return ok.payload.to_bytes()
         err = reply.err
-        text = _payload_bytes(err.payload if err is not None else None).decode("utf-8", "replace")
-        raise TransportError(f"request {key!r}: server error: {text}")
+        if err is None:
+            raise TransportError(f"request {key!r}: empty reply")
+        text = _payload_bytes(err.payload).decode("utf-8", "replace")
+        if str(err.encoding) == _HANDLER_ERROR:
+            raise TransportError(f"request {key!r}: server error: {text}")
+        waited = time.monotonic() - t0
+        if text == "Timeout":  # Zenoh's reply when the query timed out
+            raise TransportTimeout(
+                f"request {key!r}: no reply (waited {waited:.3f} s of {timeout:g} s)"
+            )
+        raise TransportError(f"request {key!r}: zenoh error: {text}")
 
     def declare_liveliness(self, key: str) -> Closeable:
         self._check_open()

@@ -1,0 +1,87 @@
+"""`alecsys mux`: Goldberg's multiplexer on the engine alone (in-process or distributed)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from typing import Any
+
+from alecsys_net.errors import CliError
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("mux", help="learn the boolean multiplexer (engine benchmark task)")
+    p.add_argument("--address-bits", type=int, default=2, help="2: 6-mux, 3: 11-mux")
+    p.add_argument("--cycles", type=int, default=20000)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--population", type=int, default=None, help="rules (default 400)")
+    p.add_argument("--partitions", type=int, default=1,
+                   help="logical partitions of the population in one process")
+    p.add_argument("--reward", type=float, default=10.0)
+    p.add_argument("--punishment", type=float, default=0.0)
+    p.add_argument("--plot", metavar="PNG", help="write the learning curve here")
+    p.add_argument("--save", metavar="FILE", help="write the final population (msgpack)")
+    p.add_argument("--dump", metavar="TXT", help="write the final rules, strongest first")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from alecsys_net.inprocess import in_process_cs
+    from alecsys_net.multiplexer import MuxTrainer, mux_params, run_mux
+
+    if args.cycles < 1:
+        raise CliError(f"--cycles must be at least 1, got {args.cycles}")
+    overrides = {} if args.population is None else {"population": args.population}
+    params = mux_params(args.address_bits, **overrides)
+    if not 1 <= args.partitions <= params.population:
+        raise CliError(f"--partitions must be in [1, {params.population}], got {args.partitions}")
+    cs = in_process_cs(params, args.seed, args.partitions)
+    trainer = MuxTrainer(args.address_bits, args.reward, args.punishment)
+    bar = tqdm(total=args.cycles, unit="cycle", disable=not sys.stderr.isatty(), mininterval=0.5)
+    started = time.perf_counter()
+    correct = run_mux(cs, trainer, args.seed, args.cycles, on_cycle=lambda i: bar.update(1))
+    seconds = time.perf_counter() - started
+    bar.close()
+    result = summarise(cs, correct, seconds)
+    _write_outputs(args, cs, correct)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{args.cycles} cycles, correct over the last 1000: {result['correct_last_1000']:.3f}"
+              f", {result['cycles_per_second']:.0f} cycles/s, GA rounds {result['ga_rounds']}, "
+              f"population sha256 {result['population_sha256'][:16]}...")
+    return 0
+
+
+def summarise(cs: Any, correct: Any, seconds: float) -> dict[str, Any]:
+    tail = correct[-1000:]
+    return {
+        "correct_last_1000": float(tail.mean()),
+        "cycles": int(len(correct)),
+        "cycles_per_second": len(correct) / seconds if seconds > 0 else None,
+        "seconds": seconds,
+        "population_sha256": cs.population().sha256(),
+        "ga_rounds": cs.state.ga_rounds,
+        "mutespec_rounds": cs.state.mutespec_rounds,
+        "energy": cs.energy,
+    }
+
+
+def _write_outputs(args: argparse.Namespace, cs: Any, correct: Any) -> None:
+    from alecsys_net.persist import population_text, save_population
+    from alecsys_net.plots import learning_curves
+
+    if args.plot:
+        learning_curves(args.plot, {f"{(1 << args.address_bits) + args.address_bits}-mux": correct},
+                        title=f"Multiplexer, seed {args.seed}", ylabel="correct (moving mean 1000)",
+                        window=1000, hline=0.95)
+    if args.save:
+        save_population(args.save, cs.population())
+    if args.dump:
+        with open(args.dump, "w") as out:
+            out.write(population_text(cs.population()))

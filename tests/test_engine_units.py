@@ -1,0 +1,238 @@
+"""Hand-computed cases for each operator of the ICS cycle (DESIGN.md section 2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from alecsys_net.cfslice import CFSlice
+from alecsys_net.classifier_system import ClassifierSystem
+from alecsys_net.exchange import Credit, Nominations
+from alecsys_net.genetic import (
+    _mutespec,
+    crossover,
+    make_child,
+    merge_nominations,
+    nominate,
+    selection_keys,
+)
+from alecsys_net.exchange import ChildSpec
+from alecsys_net.inprocess import InProcessBackend
+from alecsys_net.notation import parse_rule, rule_to_str
+from alecsys_net.params import ICSParams
+from alecsys_net.population import FIXED_POINT_SCALE, Population
+from alecsys_net.steady_state import SteadyStateDetector
+
+
+def population_of(rules: list[str], k: int, strengths: list[float],
+                  gids: list[int] | None = None) -> Population:
+    pop = Population.empty(k, len(rules))
+    for i, text in enumerate(rules):
+        r = parse_rule(text, k)
+        pop.care1[i], pop.value1[i], pop.care2[i], pop.value2[i] = r[:4]
+        pop.action[i] = r.action
+    pop.strength = np.array(strengths, dtype=float)
+    pop.gid = np.array(gids if gids is not None else range(len(rules)), dtype=np.int64)
+    return pop
+
+
+QUIET = dict(k=4, tag_bits=0, effector_bits=2, bid_noise=0.0, c_bid=0.1, b1=0.5, b2=0.5,
+             bid_tax=0.0, life_tax=0.0, ga=False, mutespec=False, active_threshold=-1e9)
+
+
+def cs_of(rules: list[str], strengths: list[float], partitions: int = 1,
+          **params: object) -> ClassifierSystem:
+    p = ICSParams(**{**QUIET, "population": len(rules), **params})  # type: ignore[arg-type]
+    pop = population_of(rules, p.k, strengths)
+    parts = np.array_split(np.arange(len(rules)), partitions)
+    slices = [CFSlice(p, 0, pop.take(idx)) for idx in parts]
+    return ClassifierSystem(p, 0, InProcessBackend(p, 0, slices))
+
+
+def test_matching_needs_both_conditions() -> None:
+    rules = ["01## ##11 -> 0001",   # both match 0111
+             "01## 1### -> 0010",   # cond2 fails on 0111
+             "#### #### -> 0011",   # matches everything
+             "0111 0111 -> 0100"]   # exact match
+    sl = CFSlice(ICSParams(**{**QUIET, "population": 4}), 0, population_of(rules, 4, [10] * 4))
+    candidates = sl.match((0b0111,), cycle=0)
+    assert sorted(int(r) for r in sl.triggered) == [0, 2, 3]
+    assert len(candidates) == 1  # L = 1
+
+
+def test_inactive_rules_do_not_match() -> None:
+    p = ICSParams(**{**QUIET, "population": 2, "active_threshold": 1.0})
+    sl = CFSlice(p, 0, population_of(["#### #### -> 0001"] * 2, 4, [10.0, 0.5]))
+    sl.apply_credit(Credit(0, [1], [-0.1], [False]))  # strength falls below the threshold
+    sl.match((0,), 0)
+    assert sl.triggered.tolist() == [0]
+
+
+def test_bid_is_c_times_specificity_term_times_strength() -> None:
+    # specificity of "01## ##11" is 4/8 = 0.5 -> bid = 0.1 * (0.5 + 0.5 * 0.5) * 20 = 1.5
+    sl = CFSlice(ICSParams(**{**QUIET, "population": 1}), 0,
+                 population_of(["01## ##11 -> 0001"], 4, [20.0]))
+    (c,) = sl.match((0b0111,), cycle=0)
+    assert c.bid == pytest.approx(1.5)
+    assert c.eff_bid == c.bid  # no noise
+
+
+def test_auction_prefers_higher_bid_then_smaller_gid() -> None:
+    cs = cs_of(["#### #### -> 0001", "#### #### -> 0010", "#### #### -> 0011"],
+               [10.0, 30.0, 30.0], message_list=2)
+    d = cs.decide((0b0000,))
+    assert [c.gid for c in d.winners] == [1, 2]
+    assert d.action == 0b10  # the best bidder's effector bits
+
+
+def test_payment_reward_and_bucket_brigade() -> None:
+    # ML = 2: cycle 0's winner posts its action; cycle 1's winner matched that internal
+    # message and pays its bid to the poster.
+    rules = ["0000 0000 -> 1111",   # gid 0 fires on the detector message 0000
+             "1111 #### -> 0011"]   # gid 1 fires on gid 0's posted message 1111
+    cs = cs_of(rules, [10.0, 10.0], message_list=2, effector_bits=4)
+    d0 = cs.decide((0b0000,))
+    assert [c.gid for c in d0.winners] == [0]
+    bid0 = 0.1 * (0.5 + 0.5 * 1.0) * 10.0  # fully specific: 1.0
+    cs.reinforce(5.0)                      # gid 0 caused the action: gets 5, pays its bid
+    d1 = cs.decide((0b0101,))              # detector 0101 + internal 1111 from gid 0
+    assert [c.gid for c in d1.winners] == [1]
+    bid1 = 0.1 * (0.5 + 0.5 * 0.5) * 10.0  # specificity 4/8
+    cs.reinforce(0.0)
+    s = cs.population().strength
+    assert s[0] == pytest.approx(10.0 - bid0 + 5.0 + bid1)
+    assert s[1] == pytest.approx(10.0 - bid1)
+
+
+def test_conflicting_motor_messages_are_discarded_and_do_not_pay() -> None:
+    rules = ["#### #### -> 0001", "#### #### -> 0010", "#### #### -> 0001"]
+    cs = cs_of(rules, [30.0, 20.0, 10.0], message_list=3)
+    d = cs.decide((0,))
+    assert d.action == 0b01
+    assert d.survived == [True, False, True]
+    cs.reinforce(6.0)  # shared by the two that caused the action
+    s = cs.population().strength
+    assert s[1] == 20.0
+    assert s[0] == pytest.approx(30.0 - 0.1 * 0.5 * 30.0 + 3.0)
+    assert s[2] == pytest.approx(10.0 - 0.1 * 0.5 * 10.0 + 3.0)
+
+
+def test_bid_tax_on_bidders_and_life_tax_on_all() -> None:
+    rules = ["0000 0000 -> 0001", "1111 1111 -> 0010", "#### #### -> 0011"]
+    cs = cs_of(rules, [10.0, 10.0, 10.0], bid_tax=0.1, life_tax=0.01, message_list=1)
+    cs.decide((0b0000,))  # rules 0 and 2 bid; rule 0 (fully specific) wins
+    cs.reinforce(0.0)
+    s = cs.population().strength
+    bid0 = 0.1 * 1.0 * 10.0
+    assert s[0] == pytest.approx((10.0 - bid0) * 0.9 * 0.99)
+    assert s[1] == pytest.approx(10.0 * 0.99)        # did not bid: life tax only
+    assert s[2] == pytest.approx(10.0 * 0.9 * 0.99)  # bid and lost: bid tax and life tax
+
+
+def test_energy_is_exact_fixed_point_sum() -> None:
+    cs = cs_of(["#### #### -> 0001"] * 3, [1.25, 2.5, 3.0])
+    cs.decide((0,))
+    assert cs.stats.energy_fx == round(6.75 * FIXED_POINT_SCALE)
+    assert cs.energy == 6.75
+
+
+def test_steady_state_detector_on_synthetic_energy() -> None:
+    det = SteadyStateDetector(window=2)  # needs 2k+1 = 5 values
+    rising = [det.observe(e) for e in [1, 2, 3, 4, 5, 6]]
+    assert rising == [False] * 6  # increasing energy is never steady
+    det.restart()
+    flat = [det.observe(e) for e in [5, 3, 6, 4, 5]]
+    # reference [5, 3, 6] spans [3, 6]; recent [6, 4, 5] lies within it
+    assert flat == [False, False, False, False, True]
+    det.restart()
+    breakout = [det.observe(e) for e in [5, 3, 6, 4, 7]]
+    assert breakout[-1] is False  # 7 leaves [3, 6]
+
+
+def test_crossover_at_given_cop() -> None:
+    k = 2
+    a = parse_rule("00 00 -> 00", k)
+    b = parse_rule("11 11 -> 11", k)
+    c0, c1 = crossover(a, b, 3, k)  # symbols 0..2 from one parent, 3..5 from the other
+    assert rule_to_str(c0, k) == "00 01 -> 11"
+    assert rule_to_str(c1, k) == "11 10 -> 00"
+
+
+def test_mutation_and_children_are_keyed_by_child_gid() -> None:
+    p = ICSParams(**{**QUIET, "population": 4, "p_mutation": 0.5})
+    a, b = parse_rule("0000 1111 -> 0101", 4), parse_rule("1111 0000 -> 1010", 4)
+    spec = ChildSpec(0, 99, a, b, 5, False, True, 10.0, -1, 0)
+    assert make_child(spec, p, 7, 3) == make_child(spec, p, 7, 3)
+    assert make_child(spec, p, 7, 3) != make_child(spec._replace(child_gid=98), p, 7, 3)
+    unmutated = make_child(spec._replace(mutate=False), p, 7, 3)
+    assert unmutated == crossover(a, b, 5, 4)[0]
+
+
+def test_selection_keys_weight_by_strength_and_skip_nonpositive() -> None:
+    gid = np.arange(4000, dtype=np.int64)
+    strength = np.where(gid % 2 == 0, 1.0, 3.0)
+    strength[:10] = 0.0
+    keys = selection_keys(strength, gid, seed=1, cycle=0)
+    assert np.all(np.isneginf(keys[:10]))
+    top = np.argsort(-keys)[:400]
+    share_strong = np.mean(strength[top] == 3.0)
+    assert 0.7 < share_strong < 0.85  # a weighted sample: 3:1 weights give about 0.75
+
+
+def test_nominations_merge_equals_one_partition() -> None:
+    rng = np.random.default_rng(0)
+    pop = population_of(["#### #### -> 0001"] * 50, 4, list(rng.uniform(1, 20, 50)))
+    whole = nominate(pop, 3, 10, parents=6, weak=8)
+    parts = [nominate(pop.take(np.arange(i, 50, 3)), 3, 10, 6, 8) for i in range(3)]
+    merged = merge_nominations(parts, 6, 8)
+    assert merged.parent_gid.tolist() == whole.parent_gid.tolist()
+    assert merged.weak_gid.tolist() == whole.weak_gid.tolist()
+    assert merged.weak_gid.tolist() == np.argsort(pop.strength)[:8].tolist()
+
+
+def _nominations_with_variance(max_var: float, mean_sum: float, count: int,
+                               rule: str) -> Nominations:
+    r = parse_rule(rule, 4)
+    empty_i, empty_f = np.zeros(0, np.int64), np.zeros(0)
+    return Nominations(empty_i, empty_f, empty_f, (), np.arange(4, dtype=np.int64), np.zeros(4),
+                       round(mean_sum * FIXED_POINT_SCALE), count, max_var, 7, r, 12.0)
+
+
+def test_mutespec_threshold_and_position() -> None:
+    p = ICSParams(**{**QUIET, "population": 10, "mutespec": True, "mutespec_k": 1.25})
+    # mean variance 2.0: 2.4 < 1.25 * 2.0 -> no mutespec; 2.6 -> mutespec
+    assert _mutespec(_nominations_with_variance(2.4, 8.0, 4, "0#00 1111 -> 0000"), p, 1, 0) \
+        is None
+    spec = _mutespec(_nominations_with_variance(2.6, 8.0, 4, "0#00 1111 -> 0000"), p, 1, 0)
+    assert spec is not None and spec[0] == 1  # the only '#'
+    assert _mutespec(_nominations_with_variance(9.0, 8.0, 4, "0100 1111 -> 0000"), p, 1, 0) \
+        is None  # no '#' to specialise
+
+
+def test_mutespec_children_fix_the_hash() -> None:
+    p = ICSParams(**{**QUIET, "population": 10})
+    parent = parse_rule("0#00 1111 -> 0000", 4)
+    for value in (0, 1):
+        spec = ChildSpec(0, 50, parent, parent, 0, False, False, 12.0, 1, value)
+        assert rule_to_str(make_child(spec, p, 1, 0), 4) == f"0{value}00 1111 -> 0000"
+
+
+def test_frozen_system_performs_but_learns_nothing() -> None:
+    cs = cs_of(["#### #### -> 0001", "#### #### -> 0010"], [10.0, 5.0], bid_tax=0.1)
+    cs.frozen = True
+    for _ in range(5):
+        assert cs.decide((0,)).action == 0b01
+        cs.reinforce(100.0)
+    assert cs.population().strength.tolist() == [10.0, 5.0]
+
+
+def test_ga_round_replaces_weakest_with_fresh_ids() -> None:
+    rules = ["#### #### -> 0001"] * 10
+    cs = cs_of(rules, [float(s) for s in range(1, 11)], ga=True, steady_window=1, ga_share=0.2)
+    for _ in range(6):
+        d = cs.decide((0,))
+        cs.reinforce(d.winners[0].bid)  # the winner is refunded: the energy stays flat
+    assert cs.state.ga_rounds >= 1
+    pop = cs.population()
+    assert pop.gid.max() >= 10  # children took fresh ids from the coordinator
+    assert len(pop) == 10 and len(set(pop.gid.tolist())) == 10
