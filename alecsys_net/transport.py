@@ -110,7 +110,12 @@ class Subscription(Closeable):
         """Undeclare; idempotent. Later ``recv`` calls raise :class:`TransportClosed`."""
 
 class LivelinessWatch(Closeable):
-    """The live tokens under a key expression, and the events that change that set."""
+    """The live tokens under a key expression, and the events that change that set.
+
+    A token declared remotely just before the watch may show up either in the first
+    ``alive()`` or as a later ``(key, True)`` event, depending on when its declaration
+    reaches this session; each key is reported alive at most once per change.
+    """
 
     key_expr: str
 
