@@ -43,6 +43,18 @@ def test_play_chase_judge_counts_the_light_move_too() -> None:
     assert outcome(1, 1, velocity=(-2.0, 0.0), judge="chase").play_ok  # light came nearer
 
 
+def test_play_approach_judge_default_needs_real_progress() -> None:
+    assert WorldConfig().play_judge == "approach"
+    assert outcome(3, 3, judge="approach").play_ok  # towards a far light
+    assert not outcome(1, 1, judge="approach").play_ok  # staying still far away earns nothing
+    assert not outcome(0, 2, judge="approach").play_ok  # nor does spinning in place
+    assert outcome(0, 0, light=(30.0, 50.0), judge="approach").play_ok  # back to a light behind
+    near = (52.0, 50.0)  # closer than light_close = 4: the mouse must stay close
+    assert outcome(1, 1, light=near, judge="approach").play_ok
+    assert outcome(2, 2, light=near, judge="approach").play_ok
+    assert not outcome(0, 0, light=near, mouse=Pose(49.0, 50.0, 0.0), judge="approach").play_ok
+
+
 def test_hide_with_lair_far_rewards_getting_nearer() -> None:
     toward = Pose(50.0, 50.0, TOWARD_LAIR)
     assert outcome(3, 3, mouse=toward, predator=True).hide_ok

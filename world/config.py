@@ -13,8 +13,8 @@ from typing import Any, Literal
 
 from alecsys_net.errors import ConfigError
 
-PlayJudge = Literal["move", "chase"]
-PLAY_JUDGES: tuple[str, ...] = ("move", "chase")
+PlayJudge = Literal["approach", "move", "chase"]
+PLAY_JUDGES: tuple[str, ...] = ("approach", "move", "chase")
 
 
 @dataclass(frozen=True)
@@ -45,8 +45,13 @@ class WorldConfig:
     """Each absence lasts period - duration +- jitter cycles, uniform (0 = strictly periodic)."""
     episode_length: int = 1000
     """Cycles before the Gymnasium environment truncates an episode."""
-    play_judge: PlayJudge = "move"
-    """What RP-play compares: "move" = the mouse's move against the light it saw (default);
+    play_judge: PlayJudge = "approach"
+    """What RP-play compares (docs/world.md weighs the readings):
+    "approach" (default) = the mouse's move against the light where it saw it: far, the
+    distance must shrink; close, the mouse must stay close (staying still or spinning far from
+    the light earns nothing);
+    "move" = the literal reading, the move must not increase that distance (so staying still
+    and spinning in place always pass);
     "chase" = the distance after the whole cycle (light moved too) against the one before."""
 
     def __post_init__(self) -> None:

@@ -13,21 +13,18 @@ from world.sensors import Region, Sensors
 Controller = Callable[[Sensors, np.random.Generator], tuple[int, int]]
 
 STAY_STILL = (STAY, STAY)
-SPIN_LEFT = (BACK, FORWARD)
-SPIN_RIGHT = (FORWARD, BACK)
 
 
 def _follow_light(region: Region, far: bool) -> tuple[int, int]:
-    """Chase the light; spinning in place never changes the distance, so turns are safe."""
-    if region is Region.AHEAD:
-        return (FORWARD2, FORWARD2) if far else (FORWARD, FORWARD)
-    if region is Region.RIGHT:
-        return SPIN_RIGHT
-    return SPIN_LEFT  # left, or not seen: turn until it shows up
+    """Chase the light: every move must bring the mouse nearer (or keep it close), so turns
+    are arcs with some travel, and a light behind is approached backwards while turning."""
+    if not far:
+        return STAY_STILL if region is not Region.AHEAD else (FORWARD, FORWARD)
+    return _approach(region)
 
 
-def _approach_lair(region: Region) -> tuple[int, int]:
-    """Every move must shorten the distance to the lair, so turns are arcs with some travel."""
+def _approach(region: Region) -> tuple[int, int]:
+    """Every move must shorten the distance to the target, so turns are arcs with travel."""
     if region is Region.AHEAD:
         return (FORWARD2, FORWARD2)
     if region is Region.LEFT:
@@ -40,7 +37,7 @@ def _approach_lair(region: Region) -> tuple[int, int]:
 def scripted(sensors: Sensors, rng: np.random.Generator | None = None) -> tuple[int, int]:
     """Play with the light; when the predator is heard, run to the lair and stay still in it."""
     if sensors.predator:
-        return STAY_STILL if not sensors.lair_far else _approach_lair(sensors.lair_pos)
+        return STAY_STILL if not sensors.lair_far else _approach(sensors.lair_pos)
     return _follow_light(sensors.light_pos, sensors.light_far)
 
 

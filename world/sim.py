@@ -191,8 +191,13 @@ class World:
     def _judge_play(self, start: Pose, light0: tuple[float, float]) -> bool:
         """RP-play: the distance to the light did not increase (see WorldConfig.play_judge)."""
         before = math.dist((start.x, start.y), light0)
-        target = light0 if self.config.play_judge == "move" else self._light
-        return math.dist((self._pose.x, self._pose.y), target) <= before
+        judge = self.config.play_judge
+        target = self._light if judge == "chase" else light0
+        after = math.dist((self._pose.x, self._pose.y), target)
+        if judge == "approach":
+            close = self.config.light_close
+            return after < close if before < close else after < before
+        return after <= before
 
     def _judge_hide(self, start: Pose, lair_far: bool, left: int, right: int) -> bool:
         """RP-hide: lair far -> the move got nearer its centre; lair close -> the mouse stayed."""
