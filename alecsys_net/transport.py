@@ -321,14 +321,16 @@ _FIFO_CLOSED = object()  # sentinel: the producer side is finished
 
 
 class _BoundedFifo:
-    """Internal: the bounded FIFO behind every subscription (capacity slots + close sentinel).
+    """Internal: the bounded FIFO behind every subscription (capacity + close sentinel).
 
-    Producers block for a free slot (reliability: block, never drop); consumers block with a
-    timeout. After ``close`` queued items are discarded and consumers get TransportClosed;
-    after ``finish`` (the producer ended) queued items are still delivered first.
+    Producers block while ``capacity`` items wait (reliability: block, never drop);
+    consumers block with a timeout. After ``close`` queued items are discarded and consumers
+    get TransportClosed; after ``finish`` (the producer ended) queued items still come first.
+    The fast path is a C SimpleQueue plus a size check: a Semaphore cost ~3 us per item.
+    Concurrent producers may overshoot the bound by one item each.
     """
 
-    __slots__ = ("_capacity", "_closed", "_q", "_slots", "what")
+    __slots__ = ("_capacity", "_closed", "_q", "_space", "_waiting", "what")
 
     def __init__(self, capacity: int, what: str) -> None:
         if type(capacity) is not int or capacity < 1:
@@ -336,28 +338,40 @@ class _BoundedFifo:
         self.what = what
         self._capacity = capacity
         self._q: queue.SimpleQueue[object] = queue.SimpleQueue()
-        self._slots = threading.Semaphore(capacity)
+        self._space = threading.Event()
+        self._waiting = False
         self._closed = False
 
     def put(self, item: Sample, timeout: float | None = None) -> bool:
-        """Append ``item``; False if closed meanwhile; TransportError if no slot in ``timeout``."""
+        """Append ``item``; False if closed; TransportError if no room within ``timeout``."""
         if self._closed:
             return False
-        if not self._slots.acquire(timeout=timeout):
-            raise TransportError(
-                f"{self.what} is full ({self._capacity} samples) and was not drained for "
-                f"{timeout:g} s"
-            )
-        if self._closed:
-            return False
-        self._q.put(item)
+        q, cap = self._q, self._capacity
+        if q.qsize() >= cap:
+            deadline = None if timeout is None else time.monotonic() + timeout
+            while q.qsize() >= cap:
+                self._waiting = True
+                self._space.clear()
+                if q.qsize() < cap or self._closed:
+                    break
+                left = None if deadline is None else deadline - time.monotonic()
+                if (left is not None and left <= 0) or not self._space.wait(left):
+                    raise TransportError(
+                        f"{self.what} is full ({cap} samples) and was not drained for "
+                        f"{timeout:g} s"
+                    )
+            if self._closed:
+                return False
+        q.put(item)
         return True
 
     def _take(self, item: object) -> Sample:
         if item is _FIFO_CLOSED:
             self._q.put(_FIFO_CLOSED)  # later calls fail the same way
             raise TransportClosed(f"{self.what} is closed")
-        self._slots.release()
+        if self._waiting:
+            self._waiting = False
+            self._space.set()
         return item  # type: ignore[return-value]
 
     def get(self, timeout: float | None = None) -> Sample | None:
@@ -388,5 +402,5 @@ class _BoundedFifo:
                 self._q.get_nowait()
             except queue.Empty:
                 break
-        self._slots.release(min(self._capacity, 1024))  # wakes blocked producers (< 1024 threads)
+        self._space.set()
         self._q.put(_FIFO_CLOSED)

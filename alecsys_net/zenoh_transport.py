@@ -17,12 +17,17 @@ Choices, and why (see ``shared/ZENOH-NOTES.md``):
 - Opening a session in a process forked after another session was opened hangs in Zenoh;
   this module refuses it with a clear error instead.
 
-Latency measured with ``bench/transport_latency.py`` (2 cores, loopback, two processes,
-2000 round trips, 32-byte payloads), median / p99:
+Latency measured with ``bench/transport_latency.py`` (2 cores, loopback, echo service in a
+second process, 2000 round trips, 32-byte payloads, eclipse-zenoh 1.10.2), median / p99:
 
-- publish -> subscribe ping-pong: ~190 us / ~270 us (low_latency=True: ~160 us / ~230 us)
-- request -> reply: ~300 us / ~400 us
-(in-process MemoryTransport: ~25 us / ~60 us ping-pong)
+- publish -> subscribe ping-pong: ~250 us / ~320 us (``low_latency=True``: ~250 us / ~310 us)
+- request -> reply (``session.get``): ~240 us / ~310 us
+- in-process MemoryTransport, for comparison: ~45 us / ~65 us (either pattern)
+
+A bare FIFO-channel ping-pong without the Python pump threads measured ~165 us, with a bare
+pump ~190 us: the rest (~25 us per side) is scheduling between the pump thread and the
+caller, a candidate for later tuning. Opening a connecting peer occasionally takes 0.5 s
+(Zenoh's scouting delay) instead of ~3 ms.
 """
 
 from __future__ import annotations
