@@ -41,6 +41,7 @@ from alecsys_net.errors import AlecsysError
 
 __all__ = [
     "Closeable",
+    "Handler",
     "LivelinessWatch",
     "Sample",
     "Subscription",
