@@ -22,7 +22,7 @@ from alecsys_net.exchange import (
     Nominations,
     SliceStats,
 )
-from alecsys_net.genetic import make_child, nominate
+from alecsys_net.genetic import make_child, mutation_draws, nominate
 from alecsys_net.params import ICSParams
 from alecsys_net.population import FIXED_POINT_SCALE, Population
 
@@ -219,28 +219,27 @@ class CFSlice:
     # -- GA --------------------------------------------------------------------------------
     def apply_children(self, children: tuple[ChildSpec, ...], cycle: int) -> None:
         """GA step 5: overwrite the replaced positions this slice holds with new rules."""
-        pop = self.pop
-        for spec in children:
-            row = self.row_of.pop(spec.position_gid, None)
-            if row is None:
-                continue
-            rule = make_child(spec, self.params, self.seed, cycle)
+        mine = [spec for spec in children if spec.position_gid in self.row_of]
+        if not mine:
+            return
+        pop, p = self.pop, self.params
+        draws = mutation_draws(self.seed, cycle, [spec.child_gid for spec in mine], p.k)
+        rows = np.array([self.row_of.pop(spec.position_gid) for spec in mine], dtype=np.intp)
+        for row, spec, row_draws in zip(rows.tolist(), mine, draws, strict=True):
+            rule = make_child(spec, p, row_draws)
             pop.care1[row], pop.value1[row] = rule.care1, rule.value1
             pop.care2[row], pop.value2[row] = rule.care2, rule.value2
             pop.action[row] = rule.action
             pop.gid[row] = spec.child_gid
-            pop.active[row] = True
-            pop.wins[row] = pop.var_n[row] = 0
-            pop.var_mean[row] = pop.var_m2[row] = 0.0
-            pop.birth[row] = cycle
             pop.strength[row] = spec.strength
-            pop.active[row] = spec.strength >= self.params.active_threshold
-            rows = np.array([row], dtype=np.intp)
-            self.bid_scale[row] = self.params.c_bid * (
-                self.params.b1 + self.params.b2 * float(pop.specificity(rows)[0]))
-            self._strength_changed_scalar([row])
             self.row_of[spec.child_gid] = row
-            self.salt[row] = rng.id_salt(np.array([spec.child_gid], np.int64))[0]
+        pop.active[rows] = pop.strength[rows] >= p.active_threshold
+        for name in ("wins", "var_n", "var_mean", "var_m2"):
+            getattr(pop, name)[rows] = 0
+        pop.birth[rows] = cycle
+        self.salt[rows] = rng.id_salt(pop.gid[rows])
+        self.bid_scale[rows] = p.c_bid * (p.b1 + p.b2 * pop.specificity(rows))
+        self._strength_changed(rows)
         self.triggered = np.zeros(0, dtype=np.intp)
         self._match_cache.clear()
 

@@ -29,7 +29,7 @@ from alecsys_net.exchange import (
     Nominations,
     SliceStats,
 )
-from alecsys_net.genetic import plan_children
+from alecsys_net.genetic import cover_rule, plan_children
 from alecsys_net.params import ICSParams
 from alecsys_net.population import Population, from_fixed_point
 from alecsys_net.steady_state import SteadyStateDetector
@@ -78,6 +78,7 @@ class CoordinatorState:
     """The detector's window; filled in by `ClassifierSystem.snapshot()`."""
     ga_rounds: int = 0
     mutespec_rounds: int = 0
+    cover_rounds: int = 0
     last_ga_cycle: int = -1
 
 
@@ -95,6 +96,7 @@ class ClassifierSystem:
         self.detector.history.extend(self.state.energy_history)
         self.stats = SliceStats(0, 0, 0)
         self._ml_posters: list[int] = []
+        self._detector: tuple[int, ...] = ()
         self._decision: Decision | None = None
         tag_shift = params.k - params.tag_bits
         self._tag_mask = ((1 << params.tag_bits) - 1) << tag_shift
@@ -114,6 +116,7 @@ class ClassifierSystem:
         up = self.backend.cycle(down)
         self._observe(up.stats)
         self._decision = self._effector(up.candidates)
+        self._detector = tuple(int(m) for m in detector_messages)
         return self._decision
 
     def reinforce(self, reward: float) -> None:
@@ -126,8 +129,10 @@ class ClassifierSystem:
         st.carried = self._post(decision)
         if not self.frozen:
             credit = self._credit(decision, reward)
-            if self._ga_due():
-                self._ga_round(credit)
+            ga_due = self._ga_due()
+            cover = self.params.cover and decision.action is None and bool(self._detector)
+            if ga_due or cover:
+                self._ga_round(credit, ga_due, self._detector[0] if cover else None)
             else:
                 st.pending_credit = credit
         st.cycle += 1
@@ -192,20 +197,33 @@ class ClassifierSystem:
             return False
         return st.last_ga_cycle < 0 or st.cycle - st.last_ga_cycle >= p.min_ga_interval
 
-    def _ga_round(self, credit: Credit) -> None:
+    def _ga_round(self, credit: Credit, ga: bool, cover_message: int | None) -> None:
+        """GA steps 1-4 (and mutespec) when due, and covering when nothing could act: one
+        nomination round trip; the children travel with the next broadcast."""
         p, st = self.params, self.state
-        n_children = p.children_per_ga if p.ga else 0
-        request = NominateRequest(st.cycle, credit, n_children, n_children + 2)
+        n_children = p.children_per_ga if ga and p.ga else 0
+        n_cover = 0 if cover_message is None else 1
+        request = NominateRequest(st.cycle, credit, n_children, n_children + 2 + n_cover)
         nominations = self.backend.nominate(request)
-        if not p.ga:
+        if not n_children:
             nominations = nominations._replace(parent_gid=nominations.parent_gid[:0])
-        children = plan_children(nominations, p, self.seed, st.cycle, st.next_gid)
+        children = plan_children(nominations, p if ga else p.replace(mutespec=False),
+                                 self.seed, st.cycle, st.next_gid)
+        if cover_message is not None:
+            taken = {c.position_gid for c in children}
+            position = next(int(g) for g in nominations.weak_gid if int(g) not in taken)
+            gid = st.next_gid + len(children)
+            rule = cover_rule(cover_message, p, self.seed, st.cycle, gid)
+            children.append(ChildSpec(position, gid, rule, rule, 0, False, False,
+                                      p.initial_strength, -1, 0))
+            st.cover_rounds += 1
         st.next_gid += len(children)
         st.pending_children = tuple(children)
-        st.ga_rounds += 1
-        st.mutespec_rounds += any(c.mutespec_position >= 0 for c in children)
-        st.last_ga_cycle = st.cycle
-        self.detector.restart()
+        if ga:
+            st.ga_rounds += 1
+            st.mutespec_rounds += any(c.mutespec_position >= 0 for c in children)
+            st.last_ga_cycle = st.cycle
+            self.detector.restart()
 
     # -- views -----------------------------------------------------------------------------
     @property

@@ -45,22 +45,38 @@ def symbols_rule(symbols: list[int], k: int) -> Rule:
     return Rule(masks[0], masks[1], masks[2], masks[3], action)
 
 
+def _top_bits(count: int, k: int) -> int:
+    """Mask of the first `count` symbols (most significant bits) of a k-bit field."""
+    count = max(0, min(count, k))
+    return ((1 << count) - 1) << (k - count)
+
+
 def crossover(a: Rule, b: Rule, point: int, k: int) -> tuple[Rule, Rule]:
-    """One-point crossover over the 3k-symbol strings: symbols before `point` come from one
-    parent, the rest from the other."""
-    sa, sb = rule_symbols(a, k), rule_symbols(b, k)
-    return (symbols_rule(sa[:point] + sb[point:], k), symbols_rule(sb[:point] + sa[point:], k))
+    """One-point crossover over the 3k-symbol strings (cond1, cond2, action): symbols before
+    `point` come from one parent, the rest from the other.  Done on the bit masks."""
+    heads = (_top_bits(point, k), _top_bits(point - k, k), _top_bits(point - 2 * k, k))
+    field_heads = (heads[0], heads[0], heads[1], heads[1], heads[2])
+    full = (1 << k) - 1
+    first = Rule(*((x & h) | (y & (full ^ h)) for x, y, h in zip(a, b, field_heads, strict=True)))
+    other = Rule(*((y & h) | (x & (full ^ h)) for x, y, h in zip(a, b, field_heads, strict=True)))
+    return first, other
 
 
-def mutate(rule: Rule, p_mutation: float, seed: int, cycle: int, child_gid: int, k: int) -> Rule:
-    """Per-symbol mutation keyed by the child's gid: a condition symbol becomes one of the other
-    two symbols, an action bit flips."""
+def mutation_draws(seed: int, cycle: int, child_gids: list[int], k: int) -> np.ndarray:
+    """(children, 6k) uniforms: columns 0..3k-1 decide whether a symbol mutates, 3k..6k-1 what
+    it becomes.  Row i depends only on child i's gid, so batching changes nothing."""
     key = rng.base_key(seed, rng.Stream.MUTATION, cycle)
-    draws = rng.uniform_grid(key, np.array([child_gid], np.int64), 6 * k)[0]
+    return rng.uniform_grid(key, np.array(child_gids, dtype=np.int64), 6 * k)
+
+
+def mutate(rule: Rule, p_mutation: float, draws: np.ndarray, k: int) -> Rule:
+    """Per-symbol mutation: a condition symbol becomes one of the other two symbols, an action
+    bit flips."""
+    hits = np.flatnonzero(draws[: 3 * k] <= p_mutation).tolist()
+    if not hits:
+        return rule
     symbols = rule_symbols(rule, k)
-    for i in range(3 * k):
-        if draws[i] > p_mutation:
-            continue
+    for i in hits:
         if i < 2 * k:
             others = [s for s in (0, 1, DONT_CARE) if s != symbols[i]]
             symbols[i] = others[int(draws[3 * k + i] <= 0.5)]
@@ -69,8 +85,9 @@ def mutate(rule: Rule, p_mutation: float, seed: int, cycle: int, child_gid: int,
     return symbols_rule(symbols, k)
 
 
-def make_child(spec: ChildSpec, params: ICSParams, seed: int, cycle: int) -> Rule:
-    """The child described by `spec`; the same spec gives the same rule wherever it is made."""
+def make_child(spec: ChildSpec, params: ICSParams, draws: np.ndarray) -> Rule:
+    """The child described by `spec`, given its row of `mutation_draws`; the same spec gives
+    the same rule wherever it is made."""
     k = params.k
     if spec.mutespec_position >= 0:
         symbols = rule_symbols(spec.parent_a, k)
@@ -81,8 +98,7 @@ def make_child(spec: ChildSpec, params: ICSParams, seed: int, cycle: int) -> Rul
         child = pair[1] if spec.second else pair[0]
     else:
         child = spec.parent_b if spec.second else spec.parent_a
-    return mutate(child, params.p_mutation, seed, cycle, spec.child_gid, k) if spec.mutate \
-        else child
+    return mutate(child, params.p_mutation, draws, k) if spec.mutate else child
 
 
 def selection_keys(strength: F64, gid: I64, seed: int, cycle: int) -> F64:
@@ -168,6 +184,26 @@ def plan_children(nom: Nominations, params: ICSParams, seed: int, cycle: int,
             children.append(ChildSpec(weak[len(children)], next_gid + len(children), rule, rule,
                                       0, False, False, strength, position, value))
     return children
+
+
+def cover_rule(message: int, params: ICSParams, seed: int, cycle: int, child_gid: int) -> Rule:
+    """A rule whose conditions both match `message` (each bit generalised to '#' with
+    probability p_dont_care) and whose action is a random motor message."""
+    k = params.k
+    key = rng.base_key(seed, rng.Stream.COVER, cycle)
+    draws = rng.uniform_grid(key, np.array([child_gid], np.int64), 3 * k)[0]
+    masks = []
+    for offset in (0, k):
+        care = 0
+        for i in range(k):
+            care = (care << 1) | int(draws[offset + i] > params.p_dont_care)
+        masks.extend((care, message & care))
+    action = 0
+    for i in range(k):
+        action = (action << 1) | int(draws[2 * k + i] <= 0.5)
+    if params.tag_bits:
+        action |= 1 << (k - 1)  # the motor-message tag bit
+    return Rule(masks[0], masks[1], masks[2], masks[3], action)
 
 
 def _mutespec(nom: Nominations, params: ICSParams, seed: int,

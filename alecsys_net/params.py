@@ -49,6 +49,11 @@ class ICSParams:
     mutespec_k: float = 1.25
     mutespec: bool = True
     ga: bool = True
+    cover: bool = True
+    """When no motor message wins, replace the weakest rule by one that matches the detector
+    message (each bit kept with probability 1 - p_dont_care, the rest '#') with a random motor
+    action.  Not in the paper: without it a situation whose matching rules were all punished
+    out of the active set stays without an action until a GA child happens to match it."""
     min_ga_interval: int = 0
     """Cycles that must pass after a GA round before the detector may trigger again, on top of
     the 2k+1 cycles of history it needs (0: the detector alone decides)."""
@@ -68,7 +73,7 @@ class ICSParams:
         for name in ("c_bid", "b1", "b2", "bid_noise", "mutespec_k", "initial_strength"):
             _check_float(name, getattr(self, name), 0.0, math.inf)
         _check_float("active_threshold", self.active_threshold, -math.inf, math.inf)
-        for name in ("ga", "mutespec"):
+        for name in ("ga", "mutespec", "cover"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
 

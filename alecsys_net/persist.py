@@ -111,12 +111,12 @@ def _state_to_dict(state: CoordinatorState) -> dict[str, Any]:
     return {"cycle": state.cycle, "next_gid": state.next_gid,
             "carried": [list(c) for c in state.carried], "energy_history": state.energy_history,
             "ga_rounds": state.ga_rounds, "mutespec_rounds": state.mutespec_rounds,
-            "last_ga_cycle": state.last_ga_cycle}
+            "cover_rounds": state.cover_rounds, "last_ga_cycle": state.last_ga_cycle}
 
 
 def _state_from_dict(d: Any, where: str) -> CoordinatorState:
     names = {"cycle", "next_gid", "carried", "energy_history", "ga_rounds", "mutespec_rounds",
-             "last_ga_cycle"}
+             "cover_rounds", "last_ga_cycle"}
     if not isinstance(d, dict) or set(d) != names:
         raise PopulationFileError(f"{where}: expected the keys {sorted(names)}")
     try:
@@ -127,6 +127,7 @@ def _state_from_dict(d: Any, where: str) -> CoordinatorState:
     return CoordinatorState(cycle=int(d["cycle"]), next_gid=int(d["next_gid"]), carried=carried,
                             energy_history=history, ga_rounds=int(d["ga_rounds"]),
                             mutespec_rounds=int(d["mutespec_rounds"]),
+                            cover_rounds=int(d["cover_rounds"]),
                             last_ga_cycle=int(d["last_ga_cycle"]))
 
 

@@ -36,6 +36,7 @@ class Stream(IntEnum):
     MUTESPEC = 7
     TASK = 8
     REPLACE_TIE = 9
+    COVER = 10
 
 
 def _mix_int(x: int) -> int:

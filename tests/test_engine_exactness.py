@@ -135,7 +135,7 @@ def test_out_of_range_parameters(field: str, value: object, message: str) -> Non
 
 
 def test_unknown_parameter_is_named() -> None:
-    with pytest.raises(ConfigError, match="unknown parameter.*bidtax"):
+    with pytest.raises(ConfigError, match=r"unknown parameter.*bidtax"):
         ICSParams.from_mapping({"bidtax": 0.1})
 
 

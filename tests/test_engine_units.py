@@ -7,16 +7,17 @@ import pytest
 
 from alecsys_net.cfslice import CFSlice
 from alecsys_net.classifier_system import ClassifierSystem
-from alecsys_net.exchange import Credit, Nominations
+from alecsys_net.exchange import ChildSpec, Credit, Nominations
 from alecsys_net.genetic import (
     _mutespec,
     crossover,
     make_child,
     merge_nominations,
+    mutation_draws,
     nominate,
+    rule_symbols,
     selection_keys,
 )
-from alecsys_net.exchange import ChildSpec
 from alecsys_net.inprocess import InProcessBackend
 from alecsys_net.notation import parse_rule, rule_to_str
 from alecsys_net.params import ICSParams
@@ -156,16 +157,26 @@ def test_crossover_at_given_cop() -> None:
     c0, c1 = crossover(a, b, 3, k)  # symbols 0..2 from one parent, 3..5 from the other
     assert rule_to_str(c0, k) == "00 01 -> 11"
     assert rule_to_str(c1, k) == "11 10 -> 00"
+    x = parse_rule("0#1 1#0 -> 101", 3)
+    y = parse_rule("#10 0#1 -> 010", 3)
+    assert rule_to_str(crossover(x, y, 1, 3)[0], 3) == "010 0#1 -> 010"
+    assert rule_to_str(crossover(x, y, 7, 3)[1], 3) == "#10 0#1 -> 001"
 
 
 def test_mutation_and_children_are_keyed_by_child_gid() -> None:
     p = ICSParams(**{**QUIET, "population": 4, "p_mutation": 0.5})
     a, b = parse_rule("0000 1111 -> 0101", 4), parse_rule("1111 0000 -> 1010", 4)
     spec = ChildSpec(0, 99, a, b, 5, False, True, 10.0, -1, 0)
-    assert make_child(spec, p, 7, 3) == make_child(spec, p, 7, 3)
-    assert make_child(spec, p, 7, 3) != make_child(spec._replace(child_gid=98), p, 7, 3)
-    unmutated = make_child(spec._replace(mutate=False), p, 7, 3)
+    draws = mutation_draws(7, 3, [99, 98], 4)
+    assert (mutation_draws(7, 3, [99], 4)[0] == draws[0]).all()  # batching changes nothing
+    child = make_child(spec, p, draws[0])
+    assert child != make_child(spec._replace(child_gid=98), p, draws[1])
+    unmutated = make_child(spec._replace(mutate=False), p, draws[0])
     assert unmutated == crossover(a, b, 5, 4)[0]
+    # with p_mutation 0.5 about half of the 12 symbols change
+    flips = sum(x != y for x, y in zip(rule_symbols(child, 4), rule_symbols(unmutated, 4),
+                                       strict=True))
+    assert 2 <= flips <= 10
 
 
 def test_selection_keys_weight_by_strength_and_skip_nonpositive() -> None:
@@ -214,7 +225,8 @@ def test_mutespec_children_fix_the_hash() -> None:
     parent = parse_rule("0#00 1111 -> 0000", 4)
     for value in (0, 1):
         spec = ChildSpec(0, 50, parent, parent, 0, False, False, 12.0, 1, value)
-        assert rule_to_str(make_child(spec, p, 1, 0), 4) == f"0{value}00 1111 -> 0000"
+        draws = mutation_draws(1, 0, [50], 4)[0]
+        assert rule_to_str(make_child(spec, p, draws), 4) == f"0{value}00 1111 -> 0000"
 
 
 def test_frozen_system_performs_but_learns_nothing() -> None:

@@ -15,6 +15,8 @@ from alecsys_net.errors import ConfigError
 
 PlayJudge = Literal["approach", "move", "chase"]
 PLAY_JUDGES: tuple[str, ...] = ("approach", "move", "chase")
+PredatorMode = Literal["periodic", "never", "always"]
+PREDATOR_MODES: tuple[str, ...] = ("periodic", "never", "always")
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,9 @@ class WorldConfig:
     """Cycles the predator stays once it appears."""
     predator_jitter: int = 20
     """Each absence lasts period - duration +- jitter cycles, uniform (0 = strictly periodic)."""
+    predator_mode: PredatorMode = "periodic"
+    """"periodic" (the paper's world), "never" (playing task only, Table 1) or "always" (to
+    train CS-hide alone with RP-hide, modular shaping)."""
     episode_length: int = 1000
     """Cycles before the Gymnasium environment truncates an episode."""
     play_judge: PlayJudge = "approach"
@@ -70,6 +75,9 @@ class WorldConfig:
                               f"predator_period - predator_duration = {gap}")
         if self.lair_size > min(self.arena_width, self.arena_height):
             raise ConfigError(f"lair_size={self.lair_size!r} does not fit in the arena")
+        if self.predator_mode not in PREDATOR_MODES:
+            raise ConfigError(f"predator_mode={self.predator_mode!r} is not one of "
+                              f"{PREDATOR_MODES}")
         if self.play_judge not in PLAY_JUDGES:
             raise ConfigError(f"play_judge={self.play_judge!r} is not one of {PLAY_JUDGES}")
 

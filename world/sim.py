@@ -81,7 +81,7 @@ class World:
         self._light = (self._uniform(cfg.arena_width), self._uniform(cfg.arena_height))
         angle = float(self._rng.uniform(-math.pi, math.pi))
         self._velocity = (cfg.light_speed * math.cos(angle), cfg.light_speed * math.sin(angle))
-        self._predator = False
+        self._predator = cfg.predator_mode == "always"
         self._cycle = 0
         self._toggle_at = self._absence()
         self._ready = True
@@ -208,7 +208,7 @@ class World:
                                                                            centre)
 
     def _advance_predator(self) -> None:
-        if self._cycle < self._toggle_at:
+        if self.config.predator_mode != "periodic" or self._cycle < self._toggle_at:
             return
         self._predator = not self._predator
         wait = self.config.predator_duration if self._predator else self._absence()

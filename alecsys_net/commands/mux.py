@@ -62,7 +62,7 @@ def summarise(cs: Any, correct: Any, seconds: float) -> dict[str, Any]:
     tail = correct[-1000:]
     return {
         "correct_last_1000": float(tail.mean()),
-        "cycles": int(len(correct)),
+        "cycles": len(correct),
         "cycles_per_second": len(correct) / seconds if seconds > 0 else None,
         "seconds": seconds,
         "population_sha256": cs.population().sha256(),

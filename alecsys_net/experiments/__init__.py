@@ -1,0 +1,1 @@
+"""The paper's experiments: architectures, shaping schedules, the runner and its reports."""

@@ -1,0 +1,227 @@
+"""The learning architectures of section 4.4 (and two peers) as agents in the world.
+
+Message formats give the paper's rule lengths (k = the longest of sensor and motor messages,
+three k-bit parts per rule):
+- play-cs (Table 1): sensor message of Fig. 11a padded to k = 6 (tag + light position + light
+  distance + 0), motor message of Fig. 7 (tag + 4 motor bits): 18 bits;
+- monolithic CS-global: 9-bit sensor messages (Fig. 10), k = 9: 27 bits;
+- switch: CS-play k = 5 (Fig. 11a; action = 1 bit for CS-switch + 4 motor bits): 15 bits,
+  CS-hide k = 6 (Fig. 11b; action = unused + 1 bit + 4 motor bits): 18 bits, CS-switch k = 2
+  (the two basic CSs' bits; action bit 0 picks play (0) or hide (1)): 6 bits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from alecsys_net.classifier_system import ClassifierSystem, Decision
+from alecsys_net.engine_spec import EngineSpec
+from alecsys_net.params import ICSParams
+from world.encoding import decode_motor, encode_hide, encode_monolithic, encode_play
+from world.sensors import Sensors
+
+STAY_STILL = (1, 1)
+
+DEFAULT_PARAMS: dict[str, ICSParams] = {
+    "play-cs": ICSParams(k=6, tag_bits=2, effector_bits=4, population=300),
+    "global": ICSParams(k=9, tag_bits=2, effector_bits=4, population=300),
+    "play": ICSParams(k=5, tag_bits=0, effector_bits=4, population=100),
+    "hide": ICSParams(k=6, tag_bits=0, effector_bits=4, population=100),
+    "switch": ICSParams(k=2, tag_bits=0, effector_bits=1, population=40),
+}
+
+
+def rule_length(params: ICSParams) -> int:
+    return 3 * params.k
+
+
+class Agent(Protocol):
+    """Acts on the sensors, then takes this cycle's reinforcements (per classifier system)."""
+
+    def act(self, sensors: Sensors, driver: str) -> tuple[int, int]: ...
+
+    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None: ...
+
+    def population_sha256(self) -> dict[str, str]: ...
+
+    def close(self) -> None: ...
+
+
+def _motors(bits: int | None) -> tuple[int, int]:
+    return STAY_STILL if bits is None else decode_motor(bits & 0b1111)
+
+
+@dataclass
+class _Member:
+    """One classifier system of an architecture and what it decided this cycle."""
+
+    cs: ClassifierSystem
+    decision: Decision | None = None
+
+    def decide(self, message: int) -> Decision:
+        self.decision = self.cs.decide((message,))
+        return self.decision
+
+    def reinforce(self, reward: float, learns: bool) -> None:
+        if self.decision is None:
+            return
+        self.cs.frozen = not learns
+        self.cs.reinforce(reward)
+        self.decision = None
+
+
+class SingleCS:
+    """One classifier system drives the motors: play-cs (Table 1) or monolithic CS-global."""
+
+    def __init__(self, name: str, cs: ClassifierSystem, encode: Callable[[Sensors], int]) -> None:
+        self.name = name
+        self.member = _Member(cs)
+        self.encode = encode
+
+    def act(self, sensors: Sensors, driver: str) -> tuple[int, int]:
+        return _motors(self.member.decide(self.encode(sensors)).action)
+
+    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
+        self.member.reinforce(rewards[self.name], self.name in learning)
+
+    def population_sha256(self) -> dict[str, str]:
+        return {self.name: self.member.cs.population().sha256()}
+
+    def close(self) -> None:
+        self.member.cs.backend.close()
+
+
+class SwitchArchitecture:
+    """CS-play and CS-hide propose moves and send one bit each to CS-switch, which picks whose
+    proposal reaches the motors (Fig. 9).  With a basic CS as driver (modular shaping's
+    training phases) that CS drives alone."""
+
+    def __init__(self, play: ClassifierSystem, hide: ClassifierSystem,
+                 switch: ClassifierSystem) -> None:
+        self.members = {"play": _Member(play), "hide": _Member(hide), "switch": _Member(switch)}
+        self.chosen = "play"
+
+    def act(self, sensors: Sensors, driver: str) -> tuple[int, int]:
+        if driver in ("play", "hide"):
+            message = encode_play(sensors) if driver == "play" else encode_hide(sensors)
+            return _motors(self.members[driver].decide(message).action)
+        play = self.members["play"].decide(encode_play(sensors))
+        hide = self.members["hide"].decide(encode_hide(sensors))
+        bits = (_switch_bit(play) << 1) | _switch_bit(hide)
+        pick = self.members["switch"].decide(bits).action
+        self.chosen = "hide" if pick == 1 else "play"
+        return _motors((hide if self.chosen == "hide" else play).action)
+
+    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
+        for name, member in self.members.items():
+            member.reinforce(rewards[name], name in learning)
+
+    def population_sha256(self) -> dict[str, str]:
+        return {n: m.cs.population().sha256() for n, m in self.members.items()}
+
+    def close(self) -> None:
+        for m in self.members.values():
+            m.cs.backend.close()
+
+
+def _switch_bit(decision: Decision) -> int:
+    """The basic CS's 1-bit message to CS-switch: the bit above the motor bits of its best
+    winner's action (0 when nothing won)."""
+    return (decision.winners[0].action >> 4) & 1 if decision.winners else 0
+
+
+class RandomAgent:
+    """Peer: uniform over the 16 composite moves."""
+
+    def __init__(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, sensors: Sensors, driver: str) -> tuple[int, int]:
+        left, right = self.rng.integers(0, 4, size=2)
+        return int(left), int(right)
+
+    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
+        """Learns nothing."""
+
+    def population_sha256(self) -> dict[str, str]:
+        return {}
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+class QLearningAgent:
+    """Peer: tabular Q-learning over the same sensor bits and the 16 moves (Dorigo and Bersini
+    1994 show Q-learning as a simplified classifier system)."""
+
+    def __init__(self, seed: int, play_only: bool, alpha: float = 0.2, gamma: float = 0.3,
+                 epsilon: float = 0.1) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.play_only = play_only
+        self.q = np.zeros((8 if play_only else 128, 16))
+        self.alpha, self.gamma, self.epsilon = alpha, gamma, epsilon
+        self.last: tuple[int, int] | None = None
+        self.learning = True
+
+    def _state(self, s: Sensors) -> int:
+        bits = encode_play(s) if self.play_only else encode_monolithic(s)
+        return bits & (0b111 if self.play_only else 0x7F)
+
+    def act(self, sensors: Sensors, driver: str) -> tuple[int, int]:
+        state = self._state(sensors)
+        if self.last is not None and self.learning and self._pending is not None:
+            self._update(state)
+        if self.learning and self.rng.random() < self.epsilon:
+            action = int(self.rng.integers(16))
+        else:
+            row = self.q[state]
+            action = int(np.flatnonzero(row == row.max())[0])
+        self.last = (state, action)
+        self._pending = None
+        return action >> 2, action & 3
+
+    _pending: float | None = None
+
+    def _update(self, next_state: int) -> None:
+        assert self.last is not None and self._pending is not None
+        s, a = self.last
+        target = self._pending + self.gamma * self.q[next_state].max()
+        self.q[s, a] += self.alpha * (target - self.q[s, a])
+
+    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
+        self.learning = bool(learning)
+        self._pending = rewards["global"] if self.learning else None
+
+    def population_sha256(self) -> dict[str, str]:
+        return {}
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+def play_message(sensors: Sensors) -> int:
+    """Fig. 11a's 5-bit message, padded with a 0 to k = 6 for the play-cs of Table 1."""
+    return encode_play(sensors) << 1
+
+
+def build_agent(architecture: str, params: dict[str, ICSParams], seeds: dict[str, int],
+                engine: EngineSpec, q_options: dict[str, float] | None = None) -> Agent:
+    """The agent of a configuration; every classifier system goes through `engine`."""
+    if architecture == "play-cs":
+        return SingleCS("global", engine.build(params["play-cs"], seeds["global"], "play-cs"),
+                        play_message)
+    if architecture == "monolithic":
+        return SingleCS("global", engine.build(params["global"], seeds["global"], "global"),
+                        encode_monolithic)
+    if architecture == "switch":
+        return SwitchArchitecture(*(engine.build(params[n], seeds[n], n)
+                                    for n in ("play", "hide", "switch")))
+    if architecture == "random":
+        return RandomAgent(seeds["global"])
+    if architecture == "q-learning":
+        return QLearningAgent(seeds["global"], play_only=False, **(q_options or {}))
+    raise ValueError(f"unknown architecture {architecture!r}")

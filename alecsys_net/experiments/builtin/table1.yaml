@@ -1,0 +1,24 @@
+# Table 1, Table 2 and Fig. 12 of the paper: the playing task (no predator), one CS with the
+# sensor message of Fig. 11a and the motor message of Fig. 7; message-list length 1, 2, 4, 8;
+# rewards and punishments (+10/-15) against only rewards (+10/0).
+# 1000 learning cycles, then a 1000-cycle test session with learning off; 20 runs each.
+name: table1
+runs: 20
+seed: 1
+curve_bin: 10
+defaults:
+  architecture: play-cs
+  phases:
+    - {name: learn, cycles: 1000, learn: [global], rp: play, predator: never}
+    - {name: test, cycles: 1000, test: true, rp: play, predator: never}
+configs:
+  - {name: rp-ml1, policy: rewards-and-punishments, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 1}}}
+  - {name: rp-ml2, policy: rewards-and-punishments, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 2}}}
+  - {name: rp-ml4, policy: rewards-and-punishments, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 4}}}
+  - {name: rp-ml8, policy: rewards-and-punishments, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 8}}}
+  - {name: or-ml1, policy: only-rewards, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 1}}}
+  - {name: or-ml2, policy: only-rewards, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 2}}}
+  - {name: or-ml4, policy: only-rewards, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 4}}}
+  - {name: or-ml8, policy: only-rewards, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 8}}}
+  - {name: random, architecture: random}
+  - {name: q-learning, architecture: q-learning}

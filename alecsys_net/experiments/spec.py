@@ -1,0 +1,296 @@
+"""Experiment descriptions, parsed once from YAML into validated dataclasses.
+
+An experiment is a list of configurations (one row of a paper table each) run R times.  A
+configuration names an architecture, its classifier systems' parameters and a schedule of
+phases (learn, freeze, test).  Errors name the file, the line, the key path, and suggest the
+nearest valid key for a typo.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from alecsys_net.errors import ConfigError
+from alecsys_net.params import ICSParams
+
+Architecture = Literal["play-cs", "monolithic", "switch", "random", "q-learning"]
+ARCHITECTURES: tuple[str, ...] = ("play-cs", "monolithic", "switch", "random", "q-learning")
+Driver = Literal["play", "hide", "all"]
+RP = Literal["play", "hide", "global"]
+PredatorMode = Literal["periodic", "never", "always"]
+CS_NAMES = ("global", "play", "hide", "switch")
+
+
+@dataclass(frozen=True, slots=True)
+class Phase:
+    """A stretch of cycles with fixed learning flags, trainer and world."""
+
+    name: str
+    cycles: int
+    learn: tuple[str, ...] = ()
+    """Classifier systems that learn in this phase; the others are frozen."""
+    driver: Driver = "all"
+    """Who drives the motors: the whole architecture, or one basic CS alone (modular)."""
+    rp: RP = "global"
+    predator: PredatorMode = "periodic"
+    episode: int = 0
+    """Restart the world (new random positions) every this many cycles (0: never)."""
+    test: bool = False
+    """A test session: P is measured here (learning should be off)."""
+
+
+@dataclass(frozen=True, slots=True)
+class RunConfig:
+    """One configuration: a row of the paper's table."""
+
+    name: str
+    architecture: Architecture
+    phases: tuple[Phase, ...]
+    policy: Literal["rewards-and-punishments", "only-rewards"] = "rewards-and-punishments"
+    reward: float = 10.0
+    punishment: float = 15.0
+    cs: dict[str, ICSParams] = field(default_factory=dict)
+    world: dict[str, Any] = field(default_factory=dict)
+    q_learning: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def learning_cycles(self) -> int:
+        return sum(p.cycles for p in self.phases if not p.test)
+
+
+@dataclass(frozen=True, slots=True)
+class Experiment:
+    name: str
+    configs: tuple[RunConfig, ...]
+    runs: int = 20
+    seed: int = 1
+    curve_bin: int = 10
+    """Learning curves are stored as the mean correctness over bins of this many cycles."""
+
+
+# -- parsing ------------------------------------------------------------------------------
+
+_PHASE_KEYS = {f.name for f in dataclasses.fields(Phase)}
+_CONFIG_KEYS = {"name", "architecture", "phases", "policy", "reward", "punishment", "cs",
+                "world", "q_learning", "defaults"}
+_EXPERIMENT_KEYS = {"name", "runs", "seed", "curve_bin", "configs", "defaults"}
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that remembers the line of every mapping key (for error messages)."""
+
+
+def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> dict[str, Any]:
+    mapping = loader.construct_mapping(node, deep=True)
+    lines = {str(k.value): k.start_mark.line + 1 for k, _ in node.value}
+    return _LinedDict(mapping, lines)
+
+
+class _LinedDict(dict):  # type: ignore[type-arg]
+    def __init__(self, mapping: dict[str, Any], lines: dict[str, int]) -> None:
+        super().__init__(mapping)
+        self.lines = lines
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+class _Where:
+    """File + key path + line, for error messages."""
+
+    def __init__(self, file: str, path: str = "", line: int | None = None) -> None:
+        self.file, self.path, self.line = file, path, line
+
+    def child(self, key: str | int, mapping: Any = None) -> _Where:
+        line = self.line
+        if isinstance(mapping, _LinedDict) and str(key) in mapping.lines:
+            line = mapping.lines[str(key)]
+        sep = "" if isinstance(key, int) else "."
+        path = f"{self.path}[{key}]" if isinstance(key, int) else f"{self.path}{sep}{key}"
+        return _Where(self.file, path.lstrip("."), line)
+
+    def error(self, message: str) -> ConfigError:
+        at = f"{self.file}" + (f":{self.line}" if self.line else "")
+        return ConfigError(f"{at}: {self.path or '<top>'}: {message}")
+
+
+def load_experiment(path: str | Path) -> Experiment:
+    text = Path(path).read_text()
+    return parse_experiment(text, str(path))
+
+
+def parse_experiment(text: str, file: str = "<yaml>") -> Experiment:
+    try:
+        doc = yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{file}: not valid YAML: {err}") from err
+    where = _Where(file)
+    mapping = _mapping(doc, where)
+    _check_keys(mapping, _EXPERIMENT_KEYS, where)
+    for key in ("name", "configs"):
+        if key not in mapping:
+            raise where.error(f"missing required key {key!r}")
+    defaults = mapping.get("defaults", {})
+    if defaults:
+        _check_keys(_mapping(defaults, where.child("defaults", mapping)), _CONFIG_KEYS - {"name"},
+                    where.child("defaults", mapping))
+    configs_node = mapping["configs"]
+    cw = where.child("configs", mapping)
+    if not isinstance(configs_node, list) or not configs_node:
+        raise cw.error("must be a non-empty list of configurations")
+    configs = tuple(_parse_config(_merge(defaults, c, cw.child(i)), cw.child(i))
+                    for i, c in enumerate(configs_node))
+    names = [c.name for c in configs]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise cw.error(f"configuration names must be unique, repeated: {', '.join(dupes)}")
+    return Experiment(
+        name=_string(mapping["name"], where.child("name", mapping)),
+        configs=configs,
+        runs=_int(mapping.get("runs", 20), where.child("runs", mapping), 1),
+        seed=_int(mapping.get("seed", 1), where.child("seed", mapping), 0),
+        curve_bin=_int(mapping.get("curve_bin", 10), where.child("curve_bin", mapping), 1))
+
+
+def _merge(defaults: Any, config: Any, where: _Where) -> dict[str, Any]:
+    mapping = _mapping(config, where)
+    merged = _LinedDict({**(defaults or {}), **mapping}, getattr(mapping, "lines", {}))
+    for key in ("cs", "world"):
+        if key in (defaults or {}) and key in mapping:
+            merged[key] = _LinedDict({**defaults[key], **mapping[key]},
+                                     getattr(mapping[key], "lines", {}))
+    return merged
+
+
+def _parse_config(m: dict[str, Any], where: _Where) -> RunConfig:
+    _check_keys(m, _CONFIG_KEYS, where)
+    for key in ("name", "architecture", "phases"):
+        if key not in m:
+            raise where.error(f"missing required key {key!r}")
+    arch = _choice(m["architecture"], ARCHITECTURES, where.child("architecture", m))
+    policy = _choice(m.get("policy", "rewards-and-punishments"),
+                     ("rewards-and-punishments", "only-rewards"), where.child("policy", m))
+    phases_node = m["phases"]
+    pw = where.child("phases", m)
+    if not isinstance(phases_node, list) or not phases_node:
+        raise pw.error("must be a non-empty list of phases")
+    phases = tuple(_parse_phase(p, pw.child(i)) for i, p in enumerate(phases_node))
+    if not any(p.test for p in phases):
+        raise pw.error("needs a test phase (test: true) where P is measured")
+    cs = {}
+    cs_node = m.get("cs", {}) or {}
+    csw = where.child("cs", m)
+    for name, params in _mapping(cs_node, csw).items():
+        _check_keys({name: 0}, set(CS_NAMES), csw)
+        pwhere = csw.child(name, cs_node)
+        try:
+            cs[name] = ICSParams.from_mapping(dict(_mapping(params, pwhere)), where=str(name))
+        except ConfigError as err:
+            raise pwhere.error(str(err)) from err
+    world = dict(_mapping(m.get("world", {}) or {}, where.child("world", m)))
+    q = {k: float(v) for k, v in _mapping(m.get("q_learning", {}) or {},
+                                          where.child("q_learning", m)).items()}
+    return RunConfig(name=_string(m["name"], where.child("name", m)), architecture=arch,  # type: ignore[arg-type]
+                     phases=phases, policy=policy,  # type: ignore[arg-type]
+                     reward=_number(m.get("reward", 10.0), where.child("reward", m)),
+                     punishment=_number(m.get("punishment", 15.0), where.child("punishment", m)),
+                     cs=cs, world=world, q_learning=q)
+
+
+def _parse_phase(node: Any, where: _Where) -> Phase:
+    m = _mapping(node, where)
+    _check_keys(m, _PHASE_KEYS, where)
+    for key in ("name", "cycles"):
+        if key not in m:
+            raise where.error(f"missing required key {key!r}")
+    learn = m.get("learn", [])
+    if isinstance(learn, str):
+        learn = [learn]
+    if not isinstance(learn, list):
+        raise where.child("learn", m).error("must be a list of classifier-system names")
+    for name in learn:
+        _choice(name, CS_NAMES, where.child("learn", m))
+    test = m.get("test", False)
+    if not isinstance(test, bool):
+        raise where.child("test", m).error(f"must be true or false, got {test!r}")
+    if test and learn:
+        raise where.child("learn", m).error("a test phase must not learn")
+    return Phase(name=_string(m["name"], where.child("name", m)),
+                 cycles=_int(m["cycles"], where.child("cycles", m), 1),
+                 learn=tuple(learn),
+                 driver=_choice(m.get("driver", "all"), ("play", "hide", "all"),  # type: ignore[arg-type]
+                                where.child("driver", m)),
+                 rp=_choice(m.get("rp", "global"), ("play", "hide", "global"),  # type: ignore[arg-type]
+                            where.child("rp", m)),
+                 predator=_choice(m.get("predator", "periodic"),  # type: ignore[arg-type]
+                                  ("periodic", "never", "always"), where.child("predator", m)),
+                 episode=_int(m.get("episode", 0), where.child("episode", m), 0),
+                 test=test)
+
+
+def _mapping(node: Any, where: _Where) -> dict[str, Any]:
+    if not isinstance(node, dict):
+        raise where.error(f"expected a mapping, got {type(node).__name__}")
+    return node
+
+
+def _check_keys(mapping: dict[str, Any], allowed: set[str], where: _Where) -> None:
+    for key in mapping:
+        if key not in allowed:
+            close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else \
+                f"; valid keys: {', '.join(sorted(allowed))}"
+            raise where.child(str(key), mapping).error(f"unknown key {key!r}{hint}")
+
+
+def _choice(value: Any, options: tuple[str, ...], where: _Where) -> str:
+    if value not in options:
+        close = difflib.get_close_matches(str(value), options, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise where.error(f"{value!r} is not one of {', '.join(options)}{hint}")
+    return str(value)
+
+
+def _int(value: Any, where: _Where, minimum: int) -> int:
+    if not isinstance(value, int) or isinstance(value, bool):
+        raise where.error(f"must be an integer, got {value!r}")
+    if value < minimum:
+        raise where.error(f"must be >= {minimum}, got {value}")
+    return value
+
+
+def _number(value: Any, where: _Where) -> float:
+    if not isinstance(value, int | float) or isinstance(value, bool) or value < 0:
+        raise where.error(f"must be a number >= 0, got {value!r}")
+    return float(value)
+
+
+def _string(value: Any, where: _Where) -> str:
+    if not isinstance(value, str) or not value:
+        raise where.error(f"must be a non-empty string, got {value!r}")
+    return value
+
+
+BUILTIN_DIR = Path(__file__).with_name("builtin")
+
+
+def builtin_names() -> list[str]:
+    return sorted(p.stem for p in BUILTIN_DIR.glob("*.yaml"))
+
+
+def resolve(name_or_path: str) -> Experiment:
+    """A built-in experiment by name (table1, table3, demo...) or a YAML file."""
+    candidate = BUILTIN_DIR / f"{name_or_path}.yaml"
+    if candidate.exists():
+        return load_experiment(candidate)
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml") and path.exists():
+        return load_experiment(path)
+    raise ConfigError(f"no experiment {name_or_path!r}: not a built-in "
+                      f"({', '.join(builtin_names())}) nor a YAML file")
