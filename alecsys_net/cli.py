@@ -19,6 +19,7 @@ REGISTRARS: tuple[str, ...] = (
     "alecsys_net.commands.mux",
     "alecsys_net.commands.experiment",
     "world.cli",
+    "workers.cli",
 )
 
 

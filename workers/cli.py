@@ -1,0 +1,57 @@
+"""`alecsys worker`: one CF worker process (started by the coordinator or a launcher)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("worker", help="run one CF worker of a distributed classifier "
+                                             "system (normally started by the coordinator)")
+    p.add_argument("--run", required=True, help="run name (first key chunk)")
+    p.add_argument("--cs", required=True, help="classifier system name")
+    p.add_argument("--index", type=int, required=True, help="this worker's index, 0..N-1")
+    p.add_argument("--workers", type=int, required=True, help="N, workers of this CS")
+    p.add_argument("--topology", default="tree:2", help="tree:F or torus:RxC")
+    p.add_argument("--listen", action="append", default=[], metavar="EP",
+                   help="Zenoh endpoint to listen on (e.g. tcp/127.0.0.1:7451)")
+    p.add_argument("--connect", nargs="*", default=[], metavar="EP",
+                   help="endpoints of the topology neighbours to connect to")
+    p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--params-json", required=True, help="ICSParams as a JSON object")
+    p.add_argument("--low-latency", action="store_true",
+                   help="Zenoh low-latency transport (every session of the run must agree)")
+    p.add_argument("--startup-timeout", type=float, default=60.0,
+                   help="seconds to wait for the coordinator")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import threading
+
+    from alecsys_net.errors import CliError, ConfigError
+    from alecsys_net.params import ICSParams
+    from alecsys_net.topology import Topology
+    from workers.worker import Worker, WorkerConfig, install_signal_handlers
+    from workers.zenoh_session import fleet_zenoh_config
+
+    stop = threading.Event()
+    install_signal_handlers(stop)
+    try:
+        params = ICSParams.from_mapping(json.loads(args.params_json), "--params-json")
+    except json.JSONDecodeError as err:
+        raise CliError(f"--params-json is not valid JSON: {err}") from err
+    topology = Topology.parse(args.topology, args.workers)
+    if not 0 <= args.index < args.workers:
+        raise ConfigError(f"--index must be in [0, {args.workers}), got {args.index}")
+    if args.workers > params.population:
+        raise ConfigError(f"{args.workers} workers for only {params.population} rules")
+    config = WorkerConfig(args.run, args.cs, args.index, topology, params, args.seed,
+                          args.startup_timeout)
+    from alecsys_net.zenoh_transport import ZenohTransport
+
+    zcfg = fleet_zenoh_config(tuple(args.listen), tuple(args.connect), args.low_latency)
+    with ZenohTransport(zcfg) as transport:
+        return Worker(config, transport, stop).run()

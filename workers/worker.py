@@ -1,0 +1,290 @@
+"""One CF worker (the paper's CFprocess.i): a thin loop around one CFSlice.
+
+Per down message: receive it from the parent in the reduction tree (the coordinator for the
+root), forward the same bytes to the children (no re-encoding), handle it with the slice, wait
+for the children's answers, merge them with exchange.merge_ups / genetic.merge_nominations and
+send the merged answer up.  The loop does no per-cycle logging and decodes/encodes each message
+once.
+
+Robustness: every payload is validated; a bad one is counted, logged to stderr (rate-limited)
+and dropped, never fatal.  The worker exits cleanly (sessions closed) on SIGTERM/SIGINT, on a
+StopMsg from the coordinator, or when the coordinator's liveliness token vanishes, so that a
+dead coordinator leaves no orphans.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from types import FrameType
+from typing import NoReturn, TextIO
+
+from alecsys_net.cfslice import CFSlice
+from alecsys_net.codec import DecodeError, decode, encode
+from alecsys_net.exchange import CycleUp, Nominations, merge_ups
+from alecsys_net.genetic import merge_nominations
+from alecsys_net.inprocess import partition_gids
+from alecsys_net.params import ICSParams
+from alecsys_net.population import random_population
+from alecsys_net.topology import Topology
+from alecsys_net.transport import Subscription, Transport, TransportClosed
+from workers.keys import FleetKeys
+from workers.messages import (
+    DOWN_TYPES,
+    UP_TYPES,
+    CycleMsg,
+    ErrorMsg,
+    GatherMsg,
+    NominateMsg,
+    NominationsMsg,
+    ProbeMsg,
+    ProbeReplyMsg,
+    StopMsg,
+    UpMsg,
+    cycle_from_wire,
+    nominate_from_wire,
+    nominations_from_wire,
+    nominations_to_wire,
+    population_to_wire,
+    up_from_wire,
+    up_to_wire,
+)
+
+POLL = 0.1
+"""Seconds between checks of the stop flag, the control key and the coordinator's token while
+idle; never spent while messages flow."""
+PROBE_WAIT = 0.2
+"""How long a worker waits for its children's probe replies before giving up on that probe
+(the coordinator probes again)."""
+_LOG_FIRST = 20
+_LOG_EVERY = 1000
+
+
+class _Stop(Exception):
+    """Internal: leave the loop (stop flag, StopMsg or the coordinator is gone)."""
+
+
+class _Abandon(Exception):
+    """Internal: this down message cannot be answered (a child reported an error, or a probe
+    timed out); go back to waiting for the next one."""
+
+
+@dataclass(frozen=True, slots=True)
+class WorkerConfig:
+    run: str
+    cs: str
+    index: int
+    topology: Topology
+    params: ICSParams
+    seed: int
+    startup_timeout: float = 60.0
+
+
+class Worker:
+    """The loop of one worker over an open transport (Zenoh in production, memory in tests)."""
+
+    def __init__(self, config: WorkerConfig, transport: Transport,
+                 stop: threading.Event | None = None, log: TextIO | None = None) -> None:
+        self.cfg = config
+        self.t = transport
+        self.keys = FleetKeys(config.run, config.cs)
+        self.stop = stop or threading.Event()
+        self.log = log or sys.stderr
+        self.index = config.index
+        self.children = config.topology.children[config.index]
+        gids = partition_gids(config.params.population, config.topology.workers)[config.index]
+        self.slice = CFSlice(config.params, config.seed,
+                             random_population(config.params, config.seed, gids))
+        self.bad_payloads = 0
+        self.stale = 0
+        self._seen_coordinator = False
+
+    # -- plumbing --------------------------------------------------------------------------
+    def _bad(self, where: str, err: Exception) -> None:
+        self.bad_payloads += 1
+        n = self.bad_payloads
+        if n <= _LOG_FIRST or n % _LOG_EVERY == 0:
+            print(f"worker {self.index} of cs {self.cfg.cs!r}: dropped bad payload #{n} on "
+                  f"{where}: {err}", file=self.log, flush=True)
+
+    def _say(self, text: str) -> None:
+        print(f"worker {self.index} of cs {self.cfg.cs!r}: {text}", file=self.log, flush=True)
+
+    def _idle_checks(self) -> None:
+        """Called when nothing arrived for POLL seconds: should we stop?"""
+        if self.stop.is_set():
+            raise _Stop("signal")
+        while (s := self._ctl.try_recv()) is not None:
+            try:
+                msg = decode(s.payload, StopMsg)
+            except DecodeError as err:
+                self._bad(s.key, err)
+                continue
+            raise _Stop(f"stop from the coordinator: {msg.reason}")
+        while (ev := self._coord.recv(timeout=0)) is not None:
+            if ev[1]:
+                self._seen_coordinator = True
+            elif self._seen_coordinator:
+                raise _Stop("the coordinator is gone")
+        if self._seen_coordinator and not self._coord.alive():
+            raise _Stop("the coordinator is gone")
+
+    def _recv(self, sub: Subscription, deadline: float | None = None) -> bytes:
+        """Next payload on ``sub``, running the idle checks while waiting."""
+        while True:
+            s = sub.recv(timeout=POLL)
+            if s is not None:
+                return s.payload
+            self._idle_checks()
+            if deadline is not None and time.monotonic() > deadline:
+                raise _Abandon("timed out")
+
+    def _child_answer(self, child: int, sub: Subscription, seq: int, want: type,
+                      deadline: float | None = None) -> object:
+        """The answer of ``child``'s subtree to down message ``seq``: stale answers are skipped,
+        bad payloads counted, a child's error forwarded up."""
+        key = self.keys.up(child)
+        while True:
+            payload = self._recv(sub, deadline)
+            try:
+                msg = decode(payload, UP_TYPES)
+            except DecodeError as err:
+                self._bad(key, err)
+                continue
+            if msg.seq != seq:
+                self.stale += 1
+                continue
+            if isinstance(msg, ErrorMsg):
+                self.t.publish(self._up_key, payload)
+                raise _Abandon(msg.error)
+            if not isinstance(msg, want):
+                self._bad(key, DecodeError(f"expected {want.__name__} for seq {seq}, got "
+                                           f"{type(msg).__name__}"))
+                continue
+            return msg
+
+    # -- the loop --------------------------------------------------------------------------
+    def run(self) -> int:
+        """Serve until stopped; returns the process exit code (0: clean stop)."""
+        t, keys = self.t, self.keys
+        self._up_key = keys.up(self.index)
+        down = t.subscribe(keys.down(self.index))
+        self._child_subs = [(c, t.subscribe(keys.up(c))) for c in self.children]
+        self._ctl = t.subscribe(keys.control)
+        self._coord = t.watch_liveliness(keys.coordinator)
+        t.declare_liveliness(keys.alive(self.index))
+        if not self._wait_coordinator():
+            return 3
+        try:
+            while True:
+                payload = self._recv(down)
+                try:
+                    msg = decode(payload, DOWN_TYPES)
+                except DecodeError as err:
+                    self._bad(keys.down(self.index), err)
+                    continue
+                for c in self.children:
+                    t.publish(keys.down(c), payload)
+                try:
+                    self._handle(msg)
+                except _Abandon:
+                    continue
+        except (_Stop, TransportClosed) as why:
+            if self.bad_payloads:
+                self._say(f"stopping ({why}); dropped {self.bad_payloads} bad payloads")
+            return 0
+
+    def _wait_coordinator(self) -> bool:
+        deadline = time.monotonic() + self.cfg.startup_timeout
+        while not self._coord.alive():
+            if self.stop.is_set():
+                return False
+            if time.monotonic() > deadline:
+                self._say(f"no coordinator after {self.cfg.startup_timeout:g} s; exiting")
+                return False
+            self._coord.recv(timeout=POLL)
+        self._seen_coordinator = True
+        return True
+
+    def _handle(self, msg: CycleMsg | NominateMsg | GatherMsg | ProbeMsg) -> None:
+        if isinstance(msg, CycleMsg):
+            self._cycle(msg)
+        elif isinstance(msg, NominateMsg):
+            self._nominate(msg)
+        elif isinstance(msg, GatherMsg):
+            self._gather(msg)
+        else:
+            self._probe(msg)
+
+    def _fail(self, seq: int, err: Exception) -> NoReturn:
+        text = f"worker {self.index}: {type(err).__name__}: {err}"
+        self._say(f"cannot handle seq {seq}: {text}")
+        self.t.publish(self._up_key, encode(ErrorMsg(seq, self.index, text)))
+        raise _Abandon(text)
+
+    def _cycle(self, msg: CycleMsg) -> None:
+        try:
+            started = time.perf_counter_ns()
+            up = self.slice.handle_cycle(cycle_from_wire(msg))
+            spent = time.perf_counter_ns() - started
+        except Exception as err:
+            self._fail(msg.seq, err)
+        worst, total, bad = spent, spent, self.bad_payloads
+        if self._child_subs:
+            parts: list[CycleUp] = [up]
+            for child, sub in self._child_subs:
+                answer = self._child_answer(child, sub, msg.seq, UpMsg)
+                assert isinstance(answer, UpMsg)
+                parts.append(up_from_wire(answer))
+                worst = max(worst, answer.compute_ns_max)
+                total += answer.compute_ns_sum
+                bad += answer.bad_payloads
+            up = merge_ups(parts, self.cfg.params.message_list)
+        self.t.publish(self._up_key, encode(up_to_wire(msg.seq, up, worst, total, bad)))
+
+    def _nominate(self, msg: NominateMsg) -> None:
+        try:
+            request = nominate_from_wire(msg)
+            mine = self.slice.handle_nominate(request)
+        except Exception as err:
+            self._fail(msg.seq, err)
+        bad = self.bad_payloads
+        if self._child_subs:
+            parts: list[Nominations] = [mine]
+            for child, sub in self._child_subs:
+                answer = self._child_answer(child, sub, msg.seq, NominationsMsg)
+                assert isinstance(answer, NominationsMsg)
+                parts.append(nominations_from_wire(answer))
+                bad += answer.bad_payloads
+            mine = merge_nominations(parts, request.parents, request.weak)
+        self.t.publish(self._up_key, encode(nominations_to_wire(msg.seq, mine, bad)))
+
+    def _gather(self, msg: GatherMsg) -> None:
+        """Send this slice straight to the coordinator (children do the same on their own)."""
+        key = self.keys.population(self.index)
+        chunk = max(1, msg.chunk_rows)
+        for part in population_to_wire(msg.seq, self.index, self.slice.pop, chunk):
+            self.t.publish(key, encode(part))
+
+    def _probe(self, msg: ProbeMsg) -> None:
+        deadline = time.monotonic() + PROBE_WAIT
+        count = 1
+        for child, sub in self._child_subs:
+            answer = self._child_answer(child, sub, msg.seq, ProbeReplyMsg, deadline)
+            assert isinstance(answer, ProbeReplyMsg)
+            count += answer.workers
+        self.t.publish(self._up_key, encode(ProbeReplyMsg(msg.seq, count)))
+
+
+def install_signal_handlers(stop: threading.Event) -> None:
+    """SIGTERM and SIGINT set ``stop``; the loop notices within POLL seconds and exits
+    cleanly (closing its session)."""
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
