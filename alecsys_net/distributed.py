@@ -51,6 +51,7 @@ from workers.messages import (
     ProbeMsg,
     ProbeReplyMsg,
     StopMsg,
+    UpAnswer,
     UpMsg,
     cycle_to_wire,
     nominate_to_wire,
@@ -224,7 +225,7 @@ class DistributedBackend:
                                      f"{limit:g} s")
                 continue
             try:
-                msg = decode(s.payload, UP_TYPES)
+                msg: UpAnswer = decode(s.payload, UP_TYPES)
             except DecodeError:
                 self._own_bad += 1
                 continue

@@ -36,6 +36,7 @@ from workers.messages import (
     DOWN_TYPES,
     UP_TYPES,
     CycleMsg,
+    DownMsg,
     ErrorMsg,
     GatherMsg,
     NominateMsg,
@@ -43,6 +44,7 @@ from workers.messages import (
     ProbeMsg,
     ProbeReplyMsg,
     StopMsg,
+    UpAnswer,
     UpMsg,
     cycle_from_wire,
     nominate_from_wire,
@@ -150,7 +152,7 @@ class Worker:
         while True:
             payload = self._recv(sub, deadline)
             try:
-                msg = decode(payload, UP_TYPES)
+                msg: UpAnswer = decode(payload, UP_TYPES)
             except DecodeError as err:
                 self._bad(key, err)
                 continue
@@ -178,16 +180,17 @@ class Worker:
         t.declare_liveliness(keys.alive(self.index))
         if not self._wait_coordinator():
             return 3
+        child_down_keys = [keys.down(c) for c in self.children]
         try:
             while True:
                 payload = self._recv(down)
+                for key in child_down_keys:  # forward first: the subtree starts at once
+                    t.publish(key, payload)
                 try:
-                    msg = decode(payload, DOWN_TYPES)
-                except DecodeError as err:
+                    msg: DownMsg = decode(payload, DOWN_TYPES)
+                except DecodeError as err:  # the children drop it too, and count it
                     self._bad(keys.down(self.index), err)
                     continue
-                for c in self.children:
-                    t.publish(keys.down(c), payload)
                 try:
                     self._handle(msg)
                 except _Abandon:
@@ -209,7 +212,7 @@ class Worker:
         self._seen_coordinator = True
         return True
 
-    def _handle(self, msg: CycleMsg | NominateMsg | GatherMsg | ProbeMsg) -> None:
+    def _handle(self, msg: DownMsg) -> None:
         if isinstance(msg, CycleMsg):
             self._cycle(msg)
         elif isinstance(msg, NominateMsg):

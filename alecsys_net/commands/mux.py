@@ -19,6 +19,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--population", type=int, default=None, help="rules (default 400)")
     p.add_argument("--partitions", type=int, default=1,
                    help="logical partitions of the population in one process")
+    p.add_argument("--workers", type=int, default=None,
+                   help="run the distributed engine: this many worker processes over Zenoh")
+    p.add_argument("--topology", default="tree:2",
+                   help="worker topology with --workers: tree:F or torus:RxC")
     p.add_argument("--reward", type=float, default=10.0)
     p.add_argument("--punishment", type=float, default=0.0)
     p.add_argument("--plot", metavar="PNG", help="write the learning curve here")
@@ -29,10 +33,8 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from alecsys_net.inprocess import in_process_cs
-    from alecsys_net.multiplexer import MuxTrainer, mux_params, run_mux
+    from alecsys_net.engine_spec import EngineSpec
+    from alecsys_net.multiplexer import mux_params
 
     if args.cycles < 1:
         raise CliError(f"--cycles must be at least 1, got {args.cycles}")
@@ -40,8 +42,30 @@ def run(args: argparse.Namespace) -> int:
     params = mux_params(args.address_bits, **overrides)
     if not 1 <= args.partitions <= params.population:
         raise CliError(f"--partitions must be in [1, {params.population}], got {args.partitions}")
-    cs = in_process_cs(params, args.seed, args.partitions)
-    trainer = MuxTrainer(args.address_bits, args.reward, args.punishment)
+    if args.workers is None:
+        spec = EngineSpec("inprocess", args.partitions)
+    else:
+        if not 1 <= args.workers <= params.population:
+            raise CliError(f"--workers must be in [1, {params.population}], got {args.workers}")
+        spec = EngineSpec("zenoh", args.workers, args.topology)
+    cs = spec.build(params, args.seed, name="mux")
+    try:
+        return _run(args, cs, trainer_for(args))
+    finally:
+        cs.backend.close()
+
+
+def trainer_for(args: argparse.Namespace) -> Any:
+    from alecsys_net.multiplexer import MuxTrainer
+
+    return MuxTrainer(args.address_bits, args.reward, args.punishment)
+
+
+def _run(args: argparse.Namespace, cs: Any, trainer: Any) -> int:
+    from tqdm import tqdm
+
+    from alecsys_net.multiplexer import run_mux
+
     bar = tqdm(total=args.cycles, unit="cycle", disable=not sys.stderr.isatty(), mininterval=0.5)
     started = time.perf_counter()
     correct = run_mux(cs, trainer, args.seed, args.cycles, on_cycle=lambda i: bar.update(1))
