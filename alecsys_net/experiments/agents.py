@@ -24,14 +24,19 @@ from alecsys_net.params import ICSParams
 from world.encoding import decode_motor, encode_hide, encode_monolithic, encode_play
 from world.sensors import Sensors
 
-STAY_STILL = (1, 1)
+LIFE_TAX = 0.005
+"""Without a life tax, GA children that inherit their parents' strength but can never match
+(e.g. a condition asking for an internal-message tag when L = 1) keep that strength for ever,
+are never the weakest and so are never replaced: the population silts up.  A small life tax
+(DESIGN.md: "try small values") fixes it: measured on the monolithic architecture, 2 runs of
+Table 3, global P 0.36 (0.0) -> 0.88-0.96 (0.001) -> 0.90-0.98 (0.005) -> 0.88-0.90 (0.02)."""
 
 DEFAULT_PARAMS: dict[str, ICSParams] = {
-    "play-cs": ICSParams(k=6, tag_bits=2, effector_bits=4, population=300),
-    "global": ICSParams(k=9, tag_bits=2, effector_bits=4, population=300),
-    "play": ICSParams(k=5, tag_bits=0, effector_bits=4, population=100),
-    "hide": ICSParams(k=6, tag_bits=0, effector_bits=4, population=100),
-    "switch": ICSParams(k=2, tag_bits=0, effector_bits=1, population=40),
+    "play-cs": ICSParams(k=6, tag_bits=2, effector_bits=4, population=300, life_tax=LIFE_TAX),
+    "global": ICSParams(k=9, tag_bits=2, effector_bits=4, population=300, life_tax=LIFE_TAX),
+    "play": ICSParams(k=5, tag_bits=0, effector_bits=4, population=100, life_tax=LIFE_TAX),
+    "hide": ICSParams(k=6, tag_bits=0, effector_bits=4, population=100, life_tax=LIFE_TAX),
+    "switch": ICSParams(k=2, tag_bits=0, effector_bits=1, population=40, life_tax=LIFE_TAX),
 }
 
 
@@ -51,8 +56,20 @@ class Agent(Protocol):
     def close(self) -> None: ...
 
 
-def _motors(bits: int | None) -> tuple[int, int]:
-    return STAY_STILL if bits is None else decode_motor(bits & 0b1111)
+class Effector:
+    """Turns a motor message into motor commands.  When no classifier posts a motor message
+    (a frozen system meeting a situation it has no active rule for) the robot makes a random
+    move, seeded, rather than freezing on the spot: standing still would keep the situation,
+    and the system, stuck."""
+
+    def __init__(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, bits: int | None) -> tuple[int, int]:
+        if bits is None:
+            left, right = self.rng.integers(0, 4, size=2)
+            return int(left), int(right)
+        return decode_motor(bits & 0b1111)
 
 
 @dataclass
@@ -77,13 +94,15 @@ class _Member:
 class SingleCS:
     """One classifier system drives the motors: play-cs (Table 1) or monolithic CS-global."""
 
-    def __init__(self, name: str, cs: ClassifierSystem, encode: Callable[[Sensors], int]) -> None:
+    def __init__(self, name: str, cs: ClassifierSystem, encode: Callable[[Sensors], int],
+                 effector: Effector) -> None:
         self.name = name
         self.member = _Member(cs)
         self.encode = encode
+        self.effector = effector
 
     def act(self, sensors: Sensors, driver: str) -> tuple[int, int]:
-        return _motors(self.member.decide(self.encode(sensors)).action)
+        return self.effector(self.member.decide(self.encode(sensors)).action)
 
     def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
         self.member.reinforce(rewards[self.name], self.name in learning)
@@ -101,20 +120,21 @@ class SwitchArchitecture:
     training phases) that CS drives alone."""
 
     def __init__(self, play: ClassifierSystem, hide: ClassifierSystem,
-                 switch: ClassifierSystem) -> None:
+                 switch: ClassifierSystem, effector: Effector) -> None:
         self.members = {"play": _Member(play), "hide": _Member(hide), "switch": _Member(switch)}
         self.chosen = "play"
+        self.effector = effector
 
     def act(self, sensors: Sensors, driver: str) -> tuple[int, int]:
         if driver in ("play", "hide"):
             message = encode_play(sensors) if driver == "play" else encode_hide(sensors)
-            return _motors(self.members[driver].decide(message).action)
+            return self.effector(self.members[driver].decide(message).action)
         play = self.members["play"].decide(encode_play(sensors))
         hide = self.members["hide"].decide(encode_hide(sensors))
         bits = (_switch_bit(play) << 1) | _switch_bit(hide)
         pick = self.members["switch"].decide(bits).action
         self.chosen = "hide" if pick == 1 else "play"
-        return _motors((hide if self.chosen == "hide" else play).action)
+        return self.effector((hide if self.chosen == "hide" else play).action)
 
     def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
         for name, member in self.members.items():
@@ -211,15 +231,17 @@ def play_message(sensors: Sensors) -> int:
 def build_agent(architecture: str, params: dict[str, ICSParams], seeds: dict[str, int],
                 engine: EngineSpec, q_options: dict[str, float] | None = None) -> Agent:
     """The agent of a configuration; every classifier system goes through `engine`."""
+    effector = Effector(seeds["effector"])
     if architecture == "play-cs":
         return SingleCS("global", engine.build(params["play-cs"], seeds["global"], "play-cs"),
-                        play_message)
+                        play_message, effector)
     if architecture == "monolithic":
         return SingleCS("global", engine.build(params["global"], seeds["global"], "global"),
-                        encode_monolithic)
+                        encode_monolithic, effector)
     if architecture == "switch":
-        return SwitchArchitecture(*(engine.build(params[n], seeds[n], n)
-                                    for n in ("play", "hide", "switch")))
+        play, hide, switch = (engine.build(params[n], seeds[n], n)
+                              for n in ("play", "hide", "switch"))
+        return SwitchArchitecture(play, hide, switch, effector)
     if architecture == "random":
         return RandomAgent(seeds["global"])
     if architecture == "q-learning":

@@ -57,9 +57,10 @@ def tests(experiment: Experiment, results: list[RunResult]) -> list[dict[str, An
         out.append({"test": "kruskal", "a": "all", "b": "all", "behaviour": behaviour,
                     "p": _p(lambda g=groups: stats.kruskal(*g.values()))})
         for a, b in itertools.combinations(groups, 2):
+            x, y = groups[a], groups[b]
             out.append({"test": "mannwhitney", "a": a, "b": b, "behaviour": behaviour,
-                        "p": _p(lambda a=a, b=b: stats.mannwhitneyu(
-                            groups[a], groups[b], alternative="two-sided"))})
+                        "p": _p(lambda x=x, y=y: stats.mannwhitneyu(x, y,
+                                                                     alternative="two-sided"))})
     return out
 
 

@@ -59,11 +59,15 @@ def params_of(config: RunConfig) -> dict[str, ICSParams]:
     return {name: config.cs.get(name, default) for name, default in DEFAULT_PARAMS.items()}
 
 
-def run_one(config: RunConfig, run: int, base_seed: int, engine: EngineSpec = EngineSpec(),
+IN_PROCESS = EngineSpec()
+
+
+def run_one(config: RunConfig, run: int, base_seed: int, engine: EngineSpec = IN_PROCESS,
             curve_bin: int = 10, keep_actions: bool = False) -> RunResult:
     started = time.perf_counter()
     seed = derive_seed(base_seed, run)
-    seeds = {name: derive_seed(seed, name) for name in ("global", "play", "hide", "switch")}
+    seeds = {name: derive_seed(seed, name)
+             for name in ("global", "play", "hide", "switch", "effector")}
     cs_params = params_of(config)
     if "global" in config.cs and config.architecture == "play-cs":
         cs_params["play-cs"] = config.cs["global"]
@@ -134,7 +138,7 @@ def _job(args: tuple[RunConfig, int, int, EngineSpec, int]) -> RunResult:
 
 
 def run_experiment(experiment: Experiment, runs: int | None = None, seed: int | None = None,
-                   jobs: int = 1, engine: EngineSpec = EngineSpec(),
+                   jobs: int = 1, engine: EngineSpec = IN_PROCESS,
                    on_done: Callable[[RunResult], None] | None = None) -> list[RunResult]:
     """Every (configuration, run) of the experiment, in a stable order."""
     runs = experiment.runs if runs is None else runs

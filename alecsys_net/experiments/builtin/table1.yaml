@@ -12,13 +12,13 @@ defaults:
     - {name: learn, cycles: 1000, learn: [global], rp: play, predator: never}
     - {name: test, cycles: 1000, test: true, rp: play, predator: never}
 configs:
-  - {name: rp-ml1, policy: rewards-and-punishments, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 1}}}
-  - {name: rp-ml2, policy: rewards-and-punishments, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 2}}}
-  - {name: rp-ml4, policy: rewards-and-punishments, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 4}}}
-  - {name: rp-ml8, policy: rewards-and-punishments, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 8}}}
-  - {name: or-ml1, policy: only-rewards, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 1}}}
-  - {name: or-ml2, policy: only-rewards, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 2}}}
-  - {name: or-ml4, policy: only-rewards, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 4}}}
-  - {name: or-ml8, policy: only-rewards, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, message_list: 8}}}
+  - {name: rp-ml1, policy: rewards-and-punishments, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, life_tax: 0.005, message_list: 1}}}
+  - {name: rp-ml2, policy: rewards-and-punishments, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, life_tax: 0.005, message_list: 2}}}
+  - {name: rp-ml4, policy: rewards-and-punishments, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, life_tax: 0.005, message_list: 4}}}
+  - {name: rp-ml8, policy: rewards-and-punishments, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, life_tax: 0.005, message_list: 8}}}
+  - {name: or-ml1, policy: only-rewards, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, life_tax: 0.005, message_list: 1}}}
+  - {name: or-ml2, policy: only-rewards, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, life_tax: 0.005, message_list: 2}}}
+  - {name: or-ml4, policy: only-rewards, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, life_tax: 0.005, message_list: 4}}}
+  - {name: or-ml8, policy: only-rewards, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, life_tax: 0.005, message_list: 8}}}
   - {name: random, architecture: random}
   - {name: q-learning, architecture: q-learning}

@@ -1,0 +1,125 @@
+"""Architectures, experiment files, the runner and its report (issue 4)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+
+from alecsys_net.cli import main
+from alecsys_net.commands.experiment import scaled
+from alecsys_net.errors import ConfigError
+from alecsys_net.experiments.agents import DEFAULT_PARAMS, rule_length
+from alecsys_net.experiments.runner import run_experiment, run_one
+from alecsys_net.experiments.spec import parse_experiment, resolve
+
+
+def test_rule_lengths_are_the_papers() -> None:
+    assert rule_length(DEFAULT_PARAMS["global"]) == 27  # monolithic
+    assert rule_length(DEFAULT_PARAMS["play"]) == 15  # CS-play
+    assert rule_length(DEFAULT_PARAMS["hide"]) == 18  # CS-hide
+    assert rule_length(DEFAULT_PARAMS["switch"]) == 6  # CS-switch
+    table1 = resolve("table1")
+    assert {rule_length(c.cs["global"]) for c in table1.configs if c.cs} == {18}
+
+
+def test_builtin_experiments_parse() -> None:
+    t1, t3 = resolve("table1"), resolve("table3")
+    names1 = [c.name for c in t1.configs]
+    assert names1[:8] == [f"{p}-ml{n}" for p in ("rp", "or") for n in (1, 2, 4, 8)]
+    assert {"random", "q-learning"} <= set(names1)
+    names3 = [c.name for c in t3.configs]
+    assert names3[:4] == ["monolithic", "holistic-switch", "modular-switch-short",
+                          "modular-switch-long"]
+    long = t3.configs[3]
+    assert long.learning_cycles == 15000 and [p.learn for p in long.phases[:3]] == [
+        ("play",), ("hide",), ("switch",)]
+
+
+def test_learning_happens_on_the_playing_task() -> None:
+    """CI's reduced Table 1: 3 runs of 500 learning + 300 test cycles; R&P with ML=1 must be
+    far above the random controller (documented threshold: +0.3)."""
+    experiment = scaled(resolve("table1"), 0.5)
+    experiment = dataclasses.replace(experiment, configs=tuple(
+        c for c in experiment.configs if c.name in ("rp-ml1", "random")))
+    results = run_experiment(experiment, runs=3, jobs=1)
+    p = {name: sum(r.P["global"] for r in results if r.config == name) / 3
+         for name in ("rp-ml1", "random")}
+    assert p["rp-ml1"] > p["random"] + 0.3, p
+
+
+def test_runs_are_reproducible() -> None:
+    config = scaled(resolve("table3"), 0.02).configs[1]  # holistic switch, 300 + 20 cycles
+    a, b = run_one(config, 0, 7), run_one(config, 0, 7)
+    assert a.P == b.P and a.population_sha256 == b.population_sha256
+    assert set(a.population_sha256) == {"play", "hide", "switch"}
+
+
+def test_cli_json_and_output_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["experiment", "table3", "--runs", "2", "--scale", "0.02", "--out",
+                 str(tmp_path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["experiment"] == "table3" and doc["seconds"] > 0
+    row = doc["results"][0]
+    assert set(row) == {"config", "behaviour", "mean", "std", "runs"} and row["runs"] == 2
+    assert {t["test"] for t in doc["tests"]} == {"kruskal", "mannwhitney"}
+    assert set(doc["tests"][0]) == {"test", "a", "b", "behaviour", "p"}
+    for name in ("report.md", "results.json", "runs.csv", "curves.csv", "learning_curves.png",
+                 "box_global.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    report = (tmp_path / "report.md").read_text()
+    assert "Kruskal-Wallis" in report and "| Global |" in report
+
+
+GOOD = """
+name: mine
+runs: 2
+configs:
+  - name: a
+    architecture: play-cs
+    phases:
+      - {name: learn, cycles: 10, learn: [global], rp: play}
+      - {name: test, cycles: 10, test: true, rp: play}
+"""
+
+
+@pytest.mark.parametrize("edit, message", [
+    (("runs: 2", "rnus: 2"), "<yaml>:3: rnus: unknown key 'rnus'; did you mean 'runs'?"),
+    (("runs: 2", "runs: two"), "runs: must be an integer, got 'two'"),
+    (("architecture: play-cs", "architecture: play"),
+     "configs[0].architecture: 'play' is not one of"),
+    (("rp: play}", "rp: plya}"), "configs[0].phases[0].rp: 'plya' is not one of"),
+    (("cycles: 10, learn", "cycles: -1, learn"), "phases[0].cycles: must be >= 1, got -1"),
+    (("      - {name: test, cycles: 10, test: true, rp: play}\n", ""),
+     "needs a test phase"),
+    (("name: mine\n", ""), "missing required key 'name'"),
+])
+def test_bad_experiment_files_name_the_problem(edit: tuple[str, str], message: str) -> None:
+    text = GOOD.replace(*edit)
+    with pytest.raises(ConfigError) as err:
+        parse_experiment(text)
+    assert message in str(err.value)
+
+
+def test_bad_cs_parameter_names_key_path() -> None:
+    text = GOOD.replace("learn: [global], rp: play}", "learn: [global], rp: play}").replace(
+        "    architecture: play-cs", "    architecture: play-cs\n    cs: {global: {bid_tax: 3}}")
+    with pytest.raises(ConfigError, match=r"configs\[0\]\.cs\.global: .*bid_tax must be in"):
+        parse_experiment(text)
+
+
+@pytest.mark.slow
+def test_table1_full() -> None:
+    """Table 1 as the paper ran it (20 runs, 1000 + 1000 cycles).  Thresholds: the paper's
+    R&P ML=1 value 0.904; R&P above only-rewards at every ML length."""
+    from alecsys_net.experiments.report import summary
+
+    experiment = resolve("table1")
+    results = run_experiment(experiment, jobs=2)
+    means = {r["config"]: r["mean"] for r in summary(experiment, results)
+             if r["behaviour"] == "global"}
+    assert means["rp-ml1"] >= 0.904
+    for n in (1, 2, 4, 8):
+        assert means[f"rp-ml{n}"] > means[f"or-ml{n}"]
