@@ -1,0 +1,206 @@
+"""The distributed engine over real Zenoh on loopback: exact, robust to bad payloads, and clean
+when a worker dies.  Every test stops every process it started, pass or fail."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import msgpack
+import numpy as np
+import pytest
+
+from alecsys_net.classifier_system import ClassifierSystem
+from alecsys_net.codec import encode
+from alecsys_net.distributed import DistributedBackend, WorkerLost, distributed_cs
+from alecsys_net.exchange import Candidate, ChildSpec, Credit, CycleDown, CycleUp, SliceStats
+from alecsys_net.genetic import nominate
+from alecsys_net.inprocess import in_process_cs, partition_gids
+from alecsys_net.multiplexer import MuxTrainer, mux_params, stimulus
+from alecsys_net.notation import Rule
+from alecsys_net.population import random_population
+from alecsys_net.testing import ProcessGroup
+from alecsys_net.transport import Transport
+from workers.messages import (
+    CycleMsg,
+    cycle_from_wire,
+    cycle_to_wire,
+    nominations_from_wire,
+    nominations_to_wire,
+    population_from_wire,
+    population_to_wire,
+    up_from_wire,
+    up_to_wire,
+)
+
+# A small, busy configuration (tests/test_engine_exactness.py): GA and mutespec fire often.
+FAST = dict(population=60, steady_window=4, ga_share=0.2, p_mutation=0.05)
+TRAINER = MuxTrainer(2, 10.0, 5.0)
+
+
+def run_actions(cs: ClassifierSystem, seed: int, cycles: int) -> list[int | None]:
+    """run_mux, keeping each cycle's applied action (the trajectory)."""
+    actions = []
+    start = cs.state.cycle
+    for i in range(cycles):
+        message = stimulus(seed, start + i, 2)
+        decision = cs.decide((message,))
+        cs.reinforce(TRAINER.reinforcement(message, decision.action)[0])
+        actions.append(decision.action)
+    return actions
+
+
+@contextmanager
+def fleet(seed: int, workers: int, topology: str) -> Iterator[ClassifierSystem]:
+    """A distributed CS that is closed (and whose processes are checked dead) afterwards."""
+    cs = distributed_cs(mux_params(2, **FAST), seed, name="mux", workers=workers,
+                        topology=topology)
+    backend = cs.backend
+    assert isinstance(backend, DistributedBackend)
+    try:
+        yield cs
+    finally:
+        backend.close()
+        assert all(p.poll() is not None for p in backend.procs), "worker processes left"
+
+
+# -- wire conversions (no network) -----------------------------------------------------------
+
+
+def test_wire_conversions_round_trip_bit_exactly() -> None:
+    from alecsys_net.codec import decode
+
+    rule = Rule(0b101, 0b001, (1 << 64) - 1, 0, 7)
+    down = CycleDown(9, (3, 2**40), Credit(8, [1, 5], [0.1 + 0.2, -1e-300], [True, False]),
+                     (ChildSpec(4, 61, rule, rule, 3, True, False, 1 / 3, -1, 0),))
+    assert cycle_from_wire(decode(encode(cycle_to_wire(1, down)), CycleMsg)) == down
+    up = CycleUp(9, [Candidate(np.nextafter(1.0, 2.0), 3, 0.7, 5, 1)], SliceStats(2**50, 3, 4))
+    assert up_from_wire(decode(encode(up_to_wire(1, up, 5, 6, 7)))) == up
+    params = mux_params(2, **FAST)
+    pop = random_population(params, 3, partition_gids(60, 2)[1])
+    pop.strength[:] = np.random.default_rng(0).normal(10, 3, len(pop))
+    pop.var_n[:3], pop.var_m2[:3] = 3, [1.5, 2.5, 0.25]
+    nom = nominate(pop, 3, 11, 6, 8)
+    back = nominations_from_wire(decode(encode(nominations_to_wire(1, nom, 0))))
+    for a, b in zip(nom, back, strict=True):
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+        else:
+            assert a == b
+    chunks = population_to_wire(1, 0, pop, chunk_rows=7)
+    assert len(chunks) == 5
+    again = population_from_wire([decode(encode(c)) for c in reversed(chunks)])
+    assert again.sha256() == pop.sha256() and again.var_m2.tobytes() == pop.var_m2.tobytes()
+
+
+# -- exactness -------------------------------------------------------------------------------
+
+
+@pytest.mark.zenoh
+@pytest.mark.parametrize("workers, topology", [
+    (1, "tree:2"), (2, "tree:2"), (3, "tree:2"), (4, "tree:2"), (4, "torus:2x2"),
+])
+def test_distributed_equals_in_process(workers: int, topology: str) -> None:
+    seed, cycles = 7, 500
+    reference = in_process_cs(mux_params(2, **FAST), seed, workers)
+    want_actions = run_actions(reference, seed, cycles)
+    with fleet(seed, workers, topology) as cs:
+        assert run_actions(cs, seed, cycles) == want_actions
+        assert cs.population().sha256() == reference.population().sha256()
+        assert cs.state.ga_rounds == reference.state.ga_rounds > 0
+        assert cs.energy == reference.energy
+        backend = cs.backend
+        assert isinstance(backend, DistributedBackend)
+        assert backend.bad_payloads == 0
+        assert backend.timing.cycles >= cycles
+
+
+@pytest.mark.zenoh
+def test_mux_cli_with_workers_prints_the_in_process_sha(process_group: ProcessGroup) -> None:
+    args = ["alecsys_net.cli", "mux", "--cycles", "300", "--population", "60", "--seed", "3",
+            "--json"]
+    outs = []
+    for extra in (["--workers", "2", "--topology", "tree:1"], ["--partitions", "2"]):
+        proc = process_group.spawn(*args, *extra)
+        line = process_group.wait_for_line(proc, r"^\{", timeout=40)
+        assert proc.wait(timeout=20) == 0
+        outs.append(json.loads(line))
+    assert outs[0]["population_sha256"] == outs[1]["population_sha256"]
+    assert outs[0]["correct_last_1000"] == outs[1]["correct_last_1000"]
+    assert outs[0]["cycles"] == 300
+
+
+# -- bad payloads ----------------------------------------------------------------------------
+
+
+def _wrong_version() -> bytes:
+    env = msgpack.unpackb(encode(cycle_to_wire(1, CycleDown(0, (1,), None, ()))))
+    env["v"] = 99
+    return bytes(msgpack.packb(env))
+
+
+def _wrong_types(tag: str) -> bytes:
+    return bytes(msgpack.packb({"v": 1, "t": tag, "d": {"seq": "one", "cycle": [1]}}))
+
+
+@pytest.mark.zenoh
+def test_bad_payloads_are_counted_and_the_run_stays_exact() -> None:
+    from alecsys_net.zenoh_transport import ZenohTransport
+    from workers.zenoh_session import fleet_zenoh_config
+
+    seed = 5
+    reference = in_process_cs(mux_params(2, **FAST), seed, 4)
+    want = run_actions(reference, seed, 400)
+    with fleet(seed, 4, "tree:2") as cs:  # children: 0 -> 1, 2; 1 -> 3
+        backend = cs.backend
+        assert isinstance(backend, DistributedBackend)
+        got = run_actions(cs, seed, 150)
+        keys = backend.keys
+        injector: Transport
+        with ZenohTransport(fleet_zenoh_config((), tuple(backend.endpoints), True)) as injector:
+            # Each worker's token arrives over the same link after its subscriptions: once all
+            # are seen, the injector has routes to every worker's keys.
+            injector.wait_alive(keys.alive_all, count=4, timeout=10)
+            rng = np.random.default_rng(1)
+            injector.publish(keys.down(1), rng.bytes(40))    # counted by 1 and 3 (forwarded)
+            injector.publish(keys.down(2), _wrong_version())  # counted by 2
+            injector.publish(keys.up(1), _wrong_types("alecsys.cf.up"))  # by 0
+            injector.publish(keys.up(3), _wrong_types("alecsys.cf.nominations"))  # by 1
+            injector.publish(keys.control, rng.bytes(9))      # by all 4, when idle
+            expected = 2 + 1 + 1 + 1 + 4
+            deadline = time.monotonic() + 10
+            done = 150
+            while True:  # idle a moment so the workers read the control key
+                time.sleep(0.25)
+                got += run_actions(cs, seed, 25)
+                done += 25
+                if backend.bad_payloads >= expected or time.monotonic() > deadline:
+                    break
+        got += run_actions(cs, seed, 400 - done)
+        assert backend.bad_payloads == expected
+        assert got == want
+        assert cs.population().sha256() == reference.population().sha256()
+
+
+# -- a lost worker ---------------------------------------------------------------------------
+
+
+@pytest.mark.zenoh
+def test_killed_worker_raises_a_clear_error_and_leaves_no_orphans() -> None:
+    seed = 2
+    with fleet(seed, 3, "tree:2") as cs:
+        backend = cs.backend
+        assert isinstance(backend, DistributedBackend)
+        run_actions(cs, seed, 100)
+        os.kill(backend.pids[2], signal.SIGKILL)
+        started = time.monotonic()
+        with pytest.raises(WorkerLost, match="worker 2 of cs 'mux' is gone"):
+            run_actions(cs, seed, 10_000)
+        assert time.monotonic() - started < 5
+        assert all(p.poll() is not None for p in backend.procs)
+        # the first clean stop was a StopMsg, not a kill: the survivors exited with 0
+        assert [p.returncode for i, p in enumerate(backend.procs) if i != 2] == [0, 0]
