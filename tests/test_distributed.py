@@ -88,6 +88,7 @@ def test_wire_conversions_round_trip_bit_exactly() -> None:
     back = nominations_from_wire(decode(encode(nominations_to_wire(1, nom, 0))))
     for a, b in zip(nom, back, strict=True):
         if isinstance(a, np.ndarray):
+            assert isinstance(b, np.ndarray)
             assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
         else:
             assert a == b
