@@ -90,9 +90,13 @@ class FleetTiming:
     """Per cycle, the longest time one worker spent in CFSlice.handle_cycle, summed."""
     compute_sum_ns: int = 0
     """Per cycle, all workers' time in handle_cycle, summed."""
+    nominate_rounds: int = 0
+    nominate_ns: int = 0
+    """Wall time inside DistributedBackend.nominate (GA, mutespec and covering rounds)."""
 
     def reset(self) -> None:
         self.cycles = self.backend_ns = self.compute_max_ns = self.compute_sum_ns = 0
+        self.nominate_rounds = self.nominate_ns = 0
 
 
 def _free_port() -> int:
@@ -257,11 +261,15 @@ class DistributedBackend:
         return up
 
     def nominate(self, request: NominateRequest) -> Nominations:
+        started = time.perf_counter_ns()
         seq = self._next_seq()
         self._publish_down(encode(nominate_to_wire(seq, request)))
         msg = self._await(NominationsMsg, seq)
         assert msg is not None
-        return nominations_from_wire(msg)
+        out = nominations_from_wire(msg)
+        self.timing.nominate_rounds += 1
+        self.timing.nominate_ns += time.perf_counter_ns() - started
+        return out
 
     def population(self) -> Population:
         """Every worker sends its slice straight here; asked again if a chunk went missing
