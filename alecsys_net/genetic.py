@@ -116,18 +116,34 @@ def rule_at(pop: Population, row: int) -> Rule:
                 int(pop.value2[row]), int(pop.action[row]))
 
 
+def smallest_first(value: np.ndarray, gid: np.ndarray, count: int) -> np.ndarray:
+    """Indices of the `count` smallest (value, gid) pairs in that order, in O(n) for small
+    counts: a partition then an exact sort of the few candidates (ties included)."""
+    if count <= 0 or value.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    if value.size > 4 * count + 64:
+        threshold = np.partition(value, count - 1)[count - 1]
+        pool = np.flatnonzero(value <= threshold)
+    else:
+        pool = np.arange(value.size)
+    return pool[np.lexsort((gid[pool], value[pool]))[:count]]
+
+
 def nominate(pop: Population, seed: int, cycle: int, parents: int, weak: int) -> Nominations:
     """A partition's share of GA step 1: its best `parents` keys and its `weak` weakest rules,
     plus its variance statistics for mutespec."""
-    keys = selection_keys(pop.strength, pop.gid, seed, cycle)
-    eligible = np.flatnonzero(np.isfinite(keys))
-    order = eligible[np.lexsort((pop.gid[eligible], -keys[eligible]))][:parents]
-    weak_order = np.lexsort((pop.gid, pop.strength))[:weak]
+    if parents:
+        keys = selection_keys(pop.strength, pop.gid, seed, cycle)
+        eligible = np.flatnonzero(np.isfinite(keys))
+        order = eligible[smallest_first(-keys[eligible], pop.gid[eligible], parents)]
+    else:  # covering only: no selection needed
+        keys, order = pop.strength, np.zeros(0, dtype=np.intp)
+    weak_order = smallest_first(pop.strength, pop.gid, weak)
     var = pop.variance()
     has = pop.var_n >= 2
     if np.any(has):
         rows = np.flatnonzero(has)
-        best = rows[np.lexsort((pop.gid[rows], -var[rows]))[0]]
+        best = rows[smallest_first(-var[rows], pop.gid[rows], 1)[0]]
         max_var, max_gid = float(var[best]), int(pop.gid[best])
         max_rule: Rule | None = rule_at(pop, int(best))
         max_strength = float(pop.strength[best])

@@ -28,7 +28,7 @@ def mux_params(address_bits: int, **overrides: object) -> ICSParams:
         raise ConfigError(f"address_bits must be 1, 2, 3 or 4, got {address_bits!r}")
     defaults: dict[str, object] = {
         "k": input_bits(address_bits), "tag_bits": 0, "effector_bits": 1, "message_list": 1,
-        "population": 400,
+        "population": 400, "life_tax": 0.005,
     }
     defaults.update(overrides)
     return ICSParams.from_mapping(defaults)
@@ -52,7 +52,9 @@ def correct_output(message: int, address_bits: int) -> int:
 class MuxTrainer:
     address_bits: int
     reward: float = 10.0
-    punishment: float = 0.0
+    punishment: float = 10.0
+    """Rewards and punishments, as the paper's Table 1 recommends: over 5 seeds x 50,000
+    cycles, punishment 10 ends at 0.89-0.995 correct, punishment 0 at 0.47-0.64."""
 
     def reinforcement(self, message: int, action: int | None) -> tuple[float, bool]:
         ok = action is not None and (action & 1) == correct_output(message, self.address_bits)

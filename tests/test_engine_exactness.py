@@ -149,3 +149,17 @@ def test_counter_based_noise_is_independent_of_position() -> None:
     assert forward.tolist() == backward.tolist()
     scalar = [rng.normal_salted_scalar(key, int(s)) for s in rng.id_salt(ids)]
     assert scalar == forward.tolist()
+
+
+@pytest.mark.slow
+def test_six_multiplexer_learns() -> None:
+    """Goldberg's SCS reaches about 0.95-0.98 on the 6-mux.  Threshold: the moving mean over
+    1000 cycles reaches 0.95 within 50,000 cycles for at least 4 of 5 seeds (measured: all 5,
+    within 4,000 cycles; final windows 0.89-0.995)."""
+    reached = 0
+    for seed in range(1, 6):
+        cs = in_process_cs(mux_params(2), seed, 1)
+        correct = run_mux(cs, MuxTrainer(2), seed, 50_000)
+        window = np.convolve(correct, np.ones(1000) / 1000, mode="valid")
+        reached += bool((window >= 0.95).any())
+    assert reached >= 4

@@ -24,7 +24,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--topology", default="tree:2",
                    help="worker topology with --workers: tree:F or torus:RxC")
     p.add_argument("--reward", type=float, default=10.0)
-    p.add_argument("--punishment", type=float, default=0.0)
+    p.add_argument("--punishment", type=float, default=10.0)
     p.add_argument("--plot", metavar="PNG", help="write the learning curve here")
     p.add_argument("--save", metavar="FILE", help="write the final population (msgpack)")
     p.add_argument("--dump", metavar="TXT", help="write the final rules, strongest first")
