@@ -110,7 +110,7 @@ class DistributedBackend:
     """The coordinator's side of the fleet; implements classifier_system.Backend."""
 
     def __init__(self, params: ICSParams, seed: int, *, name: str = "cs", workers: int = 1,
-                 topology: str = "tree:2", run: str | None = None, low_latency: bool = True,
+                 topology: str = "tree:2", run: str | None = None, low_latency: bool = False,
                  startup_timeout: float = 60.0, reply_timeout: float = 120.0) -> None:
         if not 1 <= workers <= params.population:
             raise ConfigError(f"{name}: workers must be in [1, {params.population}], "
@@ -206,8 +206,13 @@ class DistributedBackend:
             if lost is None and p.poll() is not None:
                 lost = i
         if lost is not None:
+            proc = self.procs[lost]
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=0.2)
+            code = proc.poll()
+            how = "" if code is None else f" (exit code {code})"
             self.close()
-            raise WorkerLost(f"worker {lost} of cs {self.name!r} is gone")
+            raise WorkerLost(f"worker {lost} of cs {self.name!r} is gone{how}")
 
     def _await(self, want: type[A], seq: int, timeout: float | None = None,
                any_seq_from: int | None = None) -> A | None:

@@ -32,7 +32,7 @@ def rule_symbols(rule: Rule, k: int) -> list[int]:
 
 
 def symbols_rule(symbols: list[int], k: int) -> Rule:
-    masks = []
+    masks: list[int] = []
     for start in (0, k):
         care = value = 0
         for s in symbols[start:start + k]:
@@ -208,7 +208,7 @@ def cover_rule(message: int, params: ICSParams, seed: int, cycle: int, child_gid
     k = params.k
     key = rng.base_key(seed, rng.Stream.COVER, cycle)
     draws = rng.uniform_grid(key, np.array([child_gid], np.int64), 3 * k)[0]
-    masks = []
+    masks: list[int] = []
     for offset in (0, k):
         care = 0
         for i in range(k):

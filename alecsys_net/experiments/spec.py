@@ -87,12 +87,12 @@ class _Loader(yaml.SafeLoader):
 
 
 def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> dict[str, Any]:
-    mapping = loader.construct_mapping(node, deep=True)
+    mapping = {str(k): v for k, v in loader.construct_mapping(node, deep=True).items()}
     lines = {str(k.value): k.start_mark.line + 1 for k, _ in node.value}
     return _LinedDict(mapping, lines)
 
 
-class _LinedDict(dict):  # type: ignore[type-arg]
+class _LinedDict(dict[str, Any]):
     def __init__(self, mapping: dict[str, Any], lines: dict[str, int]) -> None:
         super().__init__(mapping)
         self.lines = lines
