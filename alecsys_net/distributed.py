@@ -355,7 +355,9 @@ def distributed_cs(params: ICSParams, seed: int, name: str = "cs", workers: int 
     """A classifier system whose fresh random population lives on ``workers`` processes:
     a drop-in for ``in_process_cs(params, seed, partitions=workers)``.  Close it with
     ``cs.backend.close()``.  ``options`` go to DistributedBackend (run, low_latency,
-    startup_timeout, reply_timeout)."""
+    startup_timeout, reply_timeout).  ``low_latency`` stays off by default: Zenoh's low-latency
+    transport does not fragment, and a GA round of a large population (nominations or children
+    over 64 KB) broke the link; it also measured no faster here."""
     backend = DistributedBackend(params, seed, name=name, workers=workers, topology=topology,
                                  **options)  # type: ignore[arg-type]
     return ClassifierSystem(params, seed, backend, state)

@@ -162,7 +162,7 @@ def test_bad_payloads_are_counted_and_the_run_stays_exact() -> None:
         got = run_actions(cs, seed, 150)
         keys = backend.keys
         injector: Transport
-        with ZenohTransport(fleet_zenoh_config((), tuple(backend.endpoints), True)) as injector:
+        with ZenohTransport(fleet_zenoh_config((), tuple(backend.endpoints), False)) as injector:
             # Each worker's token arrives over the same link after its subscriptions: once all
             # are seen, the injector has routes to every worker's keys.
             injector.wait_alive(keys.alive_all, count=4, timeout=10)

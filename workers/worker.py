@@ -196,8 +196,9 @@ class Worker:
                 except _Abandon:
                     continue
         except (_Stop, TransportClosed) as why:
-            if self.bad_payloads:
-                self._say(f"stopping ({why}); dropped {self.bad_payloads} bad payloads")
+            if self.bad_payloads or not str(why).startswith("stop from the coordinator"):
+                self._say(f"stopping ({type(why).__name__}: {why}); dropped "
+                          f"{self.bad_payloads} bad payloads")
             return 0
 
     def _wait_coordinator(self) -> bool:
