@@ -60,7 +60,8 @@ class CFSlice:
     def handle_nominate(self, request: NominateRequest) -> Nominations:
         if request.credit is not None:
             self.apply_credit(request.credit)
-        return nominate(self.pop, self.seed, request.cycle, request.parents, request.weak)
+        return nominate(self.pop, self.seed, request.cycle, request.parents, request.weak,
+                        request.variance)
 
     def stats(self) -> SliceStats:
         return SliceStats(self.energy_fx, int(np.count_nonzero(self.pop.active)), len(self.pop))
@@ -223,7 +224,10 @@ class CFSlice:
         if not mine:
             return
         pop, p = self.pop, self.params
-        draws = mutation_draws(self.seed, cycle, [spec.child_gid for spec in mine], p.k)
+        if any(spec.mutate for spec in mine):
+            draws = mutation_draws(self.seed, cycle, [spec.child_gid for spec in mine], p.k)
+        else:  # covering or mutespec children only: nothing to draw
+            draws = np.zeros((len(mine), 6 * p.k))
         rows = np.array([self.row_of.pop(spec.position_gid) for spec in mine], dtype=np.intp)
         for row, spec, row_draws in zip(rows.tolist(), mine, draws, strict=True):
             rule = make_child(spec, p, row_draws)

@@ -102,6 +102,7 @@ class ClassifierSystem:
         self._tag_mask = ((1 << params.tag_bits) - 1) << tag_shift
         self._tag_shift = tag_shift
         self._effector_mask = (1 << params.effector_bits) - 1
+        self._params_without_mutespec = params.replace(mutespec=False)
 
     # -- the cycle -------------------------------------------------------------------------
     def decide(self, detector_messages: Sequence[int]) -> Decision:
@@ -203,11 +204,12 @@ class ClassifierSystem:
         p, st = self.params, self.state
         n_children = p.children_per_ga if ga and p.ga else 0
         n_cover = 0 if cover_message is None else 1
-        request = NominateRequest(st.cycle, credit, n_children, n_children + 2 + n_cover)
+        request = NominateRequest(st.cycle, credit, n_children, n_children + 2 + n_cover,
+                                  ga and p.mutespec)
         nominations = self.backend.nominate(request)
         if not n_children:
             nominations = nominations._replace(parent_gid=nominations.parent_gid[:0])
-        children = plan_children(nominations, p if ga else p.replace(mutespec=False),
+        children = plan_children(nominations, p if ga else self._params_without_mutespec,
                                  self.seed, st.cycle, st.next_gid)
         if cover_message is not None:
             taken = {c.position_gid for c in children}

@@ -137,3 +137,6 @@ class NominateRequest(NamedTuple):
     credit: Credit | None
     parents: int
     weak: int
+    variance: bool = True
+    """Whether the variance statistics (for mutespec) are wanted; covering-only rounds skip
+    them.  Computing them anyway changes no result."""

@@ -129,7 +129,8 @@ def smallest_first(value: np.ndarray, gid: np.ndarray, count: int) -> np.ndarray
     return pool[np.lexsort((gid[pool], value[pool]))[:count]]
 
 
-def nominate(pop: Population, seed: int, cycle: int, parents: int, weak: int) -> Nominations:
+def nominate(pop: Population, seed: int, cycle: int, parents: int, weak: int,
+             variance: bool = True) -> Nominations:
     """A partition's share of GA step 1: its best `parents` keys and its `weak` weakest rules,
     plus its variance statistics for mutespec."""
     if parents:
@@ -139,22 +140,23 @@ def nominate(pop: Population, seed: int, cycle: int, parents: int, weak: int) ->
     else:  # covering only: no selection needed
         keys, order = pop.strength, np.zeros(0, dtype=np.intp)
     weak_order = smallest_first(pop.strength, pop.gid, weak)
-    var = pop.variance()
     has = pop.var_n >= 2
-    if np.any(has):
+    if variance and np.any(has):
+        var = pop.variance()
         rows = np.flatnonzero(has)
         best = rows[smallest_first(-var[rows], pop.gid[rows], 1)[0]]
         max_var, max_gid = float(var[best]), int(pop.gid[best])
         max_rule: Rule | None = rule_at(pop, int(best))
         max_strength = float(pop.strength[best])
+        var_sum, var_count = fixed_point_sum(var[has]), int(np.count_nonzero(has))
     else:
         max_var, max_gid, max_rule, max_strength = -1.0, -1, None, 0.0
+        var_sum = var_count = 0
     return Nominations(
         pop.gid[order].copy(), keys[order].copy(), pop.strength[order].copy(),
         tuple(rule_at(pop, int(r)) for r in order),
         pop.gid[weak_order].copy(), pop.strength[weak_order].copy(),
-        fixed_point_sum(var[has]), int(np.count_nonzero(has)), max_var, max_gid, max_rule,
-        max_strength)
+        var_sum, var_count, max_var, max_gid, max_rule, max_strength)
 
 
 def merge_nominations(parts: list[Nominations], parents: int, weak: int) -> Nominations:
