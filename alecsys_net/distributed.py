@@ -36,13 +36,13 @@ from alecsys_net.classifier_system import ClassifierSystem, CoordinatorState
 from alecsys_net.codec import DecodeError, decode, encode
 from alecsys_net.errors import AlecsysError, ConfigError
 from alecsys_net.exchange import CycleDown, CycleUp, NominateRequest, Nominations
+from alecsys_net.fleet_keys import FleetKeys
+from alecsys_net.fleet_session import fleet_zenoh_config
 from alecsys_net.params import ICSParams
 from alecsys_net.population import Population
 from alecsys_net.topology import Topology
 from alecsys_net.transport import TransportError
-from alecsys_net.zenoh_transport import ZenohTransport
-from workers.keys import FleetKeys
-from workers.messages import (
+from alecsys_net.wire import (
     UP_TYPES,
     ErrorMsg,
     GatherMsg,
@@ -59,7 +59,7 @@ from workers.messages import (
     population_from_wire,
     up_from_wire,
 )
-from workers.zenoh_session import fleet_zenoh_config
+from alecsys_net.zenoh_transport import ZenohTransport
 
 __all__ = ["DistributedBackend", "FleetError", "FleetTiming", "WorkerLost", "distributed_cs"]
 

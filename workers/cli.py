@@ -32,10 +32,10 @@ def run(args: argparse.Namespace) -> int:
     import threading
 
     from alecsys_net.errors import CliError, ConfigError
+    from alecsys_net.fleet_session import fleet_zenoh_config
     from alecsys_net.params import ICSParams
     from alecsys_net.topology import Topology
     from workers.worker import Worker, WorkerConfig, install_signal_handlers
-    from workers.zenoh_session import fleet_zenoh_config
 
     stop = threading.Event()
     install_signal_handlers(stop)

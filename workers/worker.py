@@ -25,14 +25,14 @@ from typing import NoReturn, TextIO
 from alecsys_net.cfslice import CFSlice
 from alecsys_net.codec import DecodeError, decode, encode
 from alecsys_net.exchange import CycleUp, Nominations, merge_ups
+from alecsys_net.fleet_keys import FleetKeys
 from alecsys_net.genetic import merge_nominations
 from alecsys_net.inprocess import partition_gids
 from alecsys_net.params import ICSParams
 from alecsys_net.population import random_population
 from alecsys_net.topology import Topology
 from alecsys_net.transport import Subscription, Transport, TransportClosed
-from workers.keys import FleetKeys
-from workers.messages import (
+from alecsys_net.wire import (
     DOWN_TYPES,
     UP_TYPES,
     CycleMsg,

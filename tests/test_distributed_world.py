@@ -1,0 +1,25 @@
+"""The world's playing task on the distributed engine equals the in-process engine (issue 5:
+exactness on the second task): same test-session P, same population, same trajectory."""
+
+from __future__ import annotations
+
+import pytest
+
+from alecsys_net.commands.experiment import scaled
+from alecsys_net.engine_spec import EngineSpec
+from alecsys_net.experiments.runner import run_one
+from alecsys_net.experiments.spec import resolve
+
+pytestmark = pytest.mark.zenoh
+
+
+@pytest.mark.parametrize("workers, topology", [(2, "tree:2"), (4, "torus:2x2")])
+def test_playing_task_distributed_equals_in_process(workers: int, topology: str) -> None:
+    config = scaled(resolve("table1"), 0.3).configs[1]  # rp-ml2: internal messages too
+    reference = run_one(config, 0, 3, EngineSpec("inprocess", workers), keep_actions=True)
+    distributed = run_one(config, 0, 3, EngineSpec("zenoh", workers, topology),
+                          keep_actions=True)
+    assert distributed.actions == reference.actions
+    assert distributed.P == reference.P
+    assert distributed.population_sha256 == reference.population_sha256
+    assert len(reference.actions) == 600
