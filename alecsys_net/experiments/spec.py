@@ -9,7 +9,6 @@ nearest valid key for a typo.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -18,6 +17,17 @@ import yaml
 
 from alecsys_net.errors import ConfigError
 from alecsys_net.params import ICSParams
+from alecsys_net.yaml_where import (
+    LinedDict,
+    Loader,
+    Where,
+    check_keys,
+    choice,
+    integer,
+    mapping,
+    number,
+    string,
+)
 
 Architecture = Literal["play-cs", "monolithic", "switch", "random", "q-learning"]
 ARCHITECTURES: tuple[str, ...] = ("play-cs", "monolithic", "switch", "random", "q-learning")
@@ -82,42 +92,9 @@ _CONFIG_KEYS = {"name", "architecture", "phases", "policy", "reward", "punishmen
 _EXPERIMENT_KEYS = {"name", "runs", "seed", "curve_bin", "configs", "defaults"}
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that remembers the line of every mapping key (for error messages)."""
-
-
-def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> dict[str, Any]:
-    mapping = {str(k): v for k, v in loader.construct_mapping(node, deep=True).items()}
-    lines = {str(k.value): k.start_mark.line + 1 for k, _ in node.value}
-    return _LinedDict(mapping, lines)
-
-
-class _LinedDict(dict[str, Any]):
-    def __init__(self, mapping: dict[str, Any], lines: dict[str, int]) -> None:
-        super().__init__(mapping)
-        self.lines = lines
-
-
-_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-
-
-class _Where:
-    """File + key path + line, for error messages."""
-
-    def __init__(self, file: str, path: str = "", line: int | None = None) -> None:
-        self.file, self.path, self.line = file, path, line
-
-    def child(self, key: str | int, mapping: Any = None) -> _Where:
-        line = self.line
-        if isinstance(mapping, _LinedDict) and str(key) in mapping.lines:
-            line = mapping.lines[str(key)]
-        sep = "" if isinstance(key, int) else "."
-        path = f"{self.path}[{key}]" if isinstance(key, int) else f"{self.path}{sep}{key}"
-        return _Where(self.file, path.lstrip("."), line)
-
-    def error(self, message: str) -> ConfigError:
-        at = f"{self.file}" + (f":{self.line}" if self.line else "")
-        return ConfigError(f"{at}: {self.path or '<top>'}: {message}")
+_Loader = Loader
+_LinedDict = LinedDict
+_Where = Where
 
 
 def load_experiment(path: str | Path) -> Experiment:
@@ -234,47 +211,17 @@ def _parse_phase(node: Any, where: _Where) -> Phase:
                  test=test)
 
 
-def _mapping(node: Any, where: _Where) -> dict[str, Any]:
-    if not isinstance(node, dict):
-        raise where.error(f"expected a mapping, got {type(node).__name__}")
-    return node
+_mapping = mapping
+_check_keys = check_keys
+_choice = choice
+_int = integer
+_number = number
+_string = string
 
 
-def _check_keys(mapping: dict[str, Any], allowed: set[str], where: _Where) -> None:
-    for key in mapping:
-        if key not in allowed:
-            close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else \
-                f"; valid keys: {', '.join(sorted(allowed))}"
-            raise where.child(str(key), mapping).error(f"unknown key {key!r}{hint}")
-
-
-def _choice(value: Any, options: tuple[str, ...], where: _Where) -> str:
-    if value not in options:
-        close = difflib.get_close_matches(str(value), options, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise where.error(f"{value!r} is not one of {', '.join(options)}{hint}")
-    return str(value)
-
-
-def _int(value: Any, where: _Where, minimum: int) -> int:
-    if not isinstance(value, int) or isinstance(value, bool):
-        raise where.error(f"must be an integer, got {value!r}")
-    if value < minimum:
-        raise where.error(f"must be >= {minimum}, got {value}")
-    return value
-
-
-def _number(value: Any, where: _Where) -> float:
-    if not isinstance(value, int | float) or isinstance(value, bool) or value < 0:
-        raise where.error(f"must be a number >= 0, got {value!r}")
-    return float(value)
-
-
-def _string(value: Any, where: _Where) -> str:
-    if not isinstance(value, str) or not value:
-        raise where.error(f"must be a non-empty string, got {value!r}")
-    return value
+def parse_phase(node: Any, where: Where) -> Phase:
+    """One phase of a schedule (shared with the fleet schema of deploy/)."""
+    return _parse_phase(node, where)
 
 
 BUILTIN_DIR = Path(__file__).with_name("builtin")
