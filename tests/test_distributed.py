@@ -25,7 +25,7 @@ from alecsys_net.notation import Rule
 from alecsys_net.population import random_population
 from alecsys_net.testing import ProcessGroup
 from alecsys_net.transport import Transport
-from workers.messages import (
+from alecsys_net.wire import (
     CycleMsg,
     cycle_from_wire,
     cycle_to_wire,
@@ -150,8 +150,8 @@ def _wrong_types(tag: str) -> bytes:
 
 @pytest.mark.zenoh
 def test_bad_payloads_are_counted_and_the_run_stays_exact() -> None:
+    from alecsys_net.fleet_session import fleet_zenoh_config
     from alecsys_net.zenoh_transport import ZenohTransport
-    from workers.zenoh_session import fleet_zenoh_config
 
     seed = 5
     reference = in_process_cs(mux_params(2, **FAST), seed, 4)
