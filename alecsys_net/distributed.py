@@ -111,7 +111,8 @@ class DistributedBackend:
 
     def __init__(self, params: ICSParams, seed: int, *, name: str = "cs", workers: int = 1,
                  topology: str = "tree:2", run: str | None = None, low_latency: bool = False,
-                 startup_timeout: float = 60.0, reply_timeout: float = 120.0) -> None:
+                 startup_timeout: float = 60.0, reply_timeout: float = 120.0,
+                 endpoints: list[str] | None = None, spawn: bool = True) -> None:
         if not 1 <= workers <= params.population:
             raise ConfigError(f"{name}: workers must be in [1, {params.population}], "
                               f"got {workers}")
@@ -121,7 +122,12 @@ class DistributedBackend:
         self.topology = Topology.parse(topology, workers)
         self.keys = FleetKeys(run or f"run-{os.getpid()}-{secrets.token_hex(3)}", name)
         self.reply_timeout = reply_timeout
-        self.endpoints = [f"tcp/127.0.0.1:{_free_port()}" for _ in range(workers)]
+        if endpoints is not None and len(endpoints) != workers:
+            raise ConfigError(f"{name}: {len(endpoints)} endpoints for {workers} workers")
+        self.endpoints = list(endpoints) if endpoints is not None else \
+            [f"tcp/127.0.0.1:{_free_port()}" for _ in range(workers)]
+        """Workers' endpoints; with ``spawn=False`` the workers are started by someone else
+        (the fleet launcher, possibly on other hosts) and listen on these."""
         self.procs: list[subprocess.Popen[bytes]] = []
         self.timing = FleetTiming()
         self.bad_payloads = 0
@@ -138,7 +144,8 @@ class DistributedBackend:
             self._pop = self.transport.subscribe(keys.population_all, capacity=1 << 16)
             self._alive = self.transport.watch_liveliness(keys.alive_all)
             self.transport.declare_liveliness(keys.coordinator)
-            self._spawn(low_latency)
+            if spawn:
+                self._spawn(low_latency)
             self._wait_started(startup_timeout)
         except BaseException:
             self.close()

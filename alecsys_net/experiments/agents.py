@@ -19,7 +19,6 @@ from typing import Protocol
 import numpy as np
 
 from alecsys_net.classifier_system import ClassifierSystem, Decision
-from alecsys_net.engine_spec import EngineSpec
 from alecsys_net.params import ICSParams
 from world.encoding import decode_motor, encode_hide, encode_monolithic, encode_play
 from world.sensors import Sensors
@@ -38,6 +37,12 @@ DEFAULT_PARAMS: dict[str, ICSParams] = {
     "hide": ICSParams(k=6, tag_bits=0, effector_bits=4, population=100, life_tax=LIFE_TAX),
     "switch": ICSParams(k=2, tag_bits=0, effector_bits=1, population=40, life_tax=LIFE_TAX),
 }
+
+
+class CSBuilder(Protocol):
+    """Builds a classifier system by name: an EngineSpec, or a deployed fleet's coordinators."""
+
+    def build(self, params: ICSParams, seed: int, name: str = "cs") -> ClassifierSystem: ...
 
 
 def rule_length(params: ICSParams) -> int:
@@ -129,12 +134,26 @@ class SwitchArchitecture:
         if driver in ("play", "hide"):
             message = encode_play(sensors) if driver == "play" else encode_hide(sensors)
             return self.effector(self.members[driver].decide(message).action)
-        play = self.members["play"].decide(encode_play(sensors))
-        hide = self.members["hide"].decide(encode_hide(sensors))
+        play_m, hide_m = self.members["play"], self.members["hide"]
+        if hasattr(play_m.cs, "decide_async") and hasattr(hide_m.cs, "decide_async"):
+            # remote classifier systems: CS-play and CS-hide compute this cycle at once
+            fp = play_m.cs.decide_async((encode_play(sensors),))
+            fh = hide_m.cs.decide_async((encode_hide(sensors),))
+            play_m.decision, hide_m.decision = fp.result(), fh.result()
+            play, hide = play_m.decision, hide_m.decision
+        else:
+            play = play_m.decide(encode_play(sensors))
+            hide = hide_m.decide(encode_hide(sensors))
         bits = (_switch_bit(play) << 1) | _switch_bit(hide)
         pick = self.members["switch"].decide(bits).action
         self.chosen = "hide" if pick == 1 else "play"
         return self.effector((hide if self.chosen == "hide" else play).action)
+
+    def solo(self, driver: str, effector: Effector) -> SingleCS:
+        """CS-play or CS-hide driving alone through ``effector`` (a training phase of modular
+        shaping run at the same time as the other's), the same as ``act(sensors, driver)``."""
+        encode = encode_play if driver == "play" else encode_hide
+        return SingleCS(driver, self.members[driver].cs, encode, effector)
 
     def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
         for name, member in self.members.items():
@@ -229,7 +248,7 @@ def play_message(sensors: Sensors) -> int:
 
 
 def build_agent(architecture: str, params: dict[str, ICSParams], seeds: dict[str, int],
-                engine: EngineSpec, q_options: dict[str, float] | None = None) -> Agent:
+                engine: CSBuilder, q_options: dict[str, float] | None = None) -> Agent:
     """The agent of a configuration; every classifier system goes through `engine`."""
     effector = Effector(seeds["effector"])
     if architecture == "play-cs":

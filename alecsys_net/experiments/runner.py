@@ -8,23 +8,32 @@ whatever the number of jobs.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from multiprocessing import get_context
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from alecsys_net import rng
 from alecsys_net.engine_spec import EngineSpec
-from alecsys_net.experiments.agents import DEFAULT_PARAMS, build_agent
-from alecsys_net.experiments.spec import Experiment, RunConfig
+from alecsys_net.experiments.agents import (
+    DEFAULT_PARAMS,
+    Agent,
+    CSBuilder,
+    Effector,
+    SwitchArchitecture,
+    build_agent,
+)
+from alecsys_net.experiments.spec import Experiment, Phase, RunConfig
 from alecsys_net.params import ICSParams
 from world.config import WorldConfig
 from world.reinforcement import PerformanceCounter, Policy, ReinforcementProgram, RPKind
-from world.sim import World
+from world.sensors import Sensors
+from world.sim import StepOutcome, World
 
 
 def derive_seed(seed: int, *words: int | str) -> int:
@@ -62,8 +71,33 @@ def params_of(config: RunConfig) -> dict[str, ICSParams]:
 IN_PROCESS = EngineSpec()
 
 
-def run_one(config: RunConfig, run: int, base_seed: int, engine: EngineSpec = IN_PROCESS,
-            curve_bin: int = 10, keep_actions: bool = False) -> RunResult:
+class WorldLike(Protocol):
+    """What a run needs of a world: World itself, or a client of a world service."""
+
+    config: WorldConfig
+
+    def reset(self, seed: int) -> Sensors: ...
+
+    def step(self, left: int, right: int) -> StepOutcome: ...
+
+
+WorldFactory = Callable[[WorldConfig, int], WorldLike]
+"""Makes the world of a phase: (configuration, slot); slot 1 is the second of two phases
+trained at the same time (each needs its own world), 0 otherwise."""
+
+
+def _local_world(config: WorldConfig, slot: int) -> WorldLike:
+    return World(config)
+
+
+def run_one(config: RunConfig, run: int, base_seed: int, engine: CSBuilder = IN_PROCESS,
+            curve_bin: int = 10, keep_actions: bool = False,
+            world_factory: WorldFactory | None = None,
+            parallel_training: bool = False) -> RunResult:
+    """One run of a configuration.  ``world_factory`` makes each phase's world (default: a
+    local World); ``parallel_training`` runs consecutive basic-CS training phases of modular
+    shaping at the same time, each in its own world, with the same result as one after the
+    other (see `concurrent_groups`)."""
     started = time.perf_counter()
     seed = derive_seed(base_seed, run)
     seeds = {name: derive_seed(seed, name)
@@ -72,41 +106,140 @@ def run_one(config: RunConfig, run: int, base_seed: int, engine: EngineSpec = IN
     if "global" in config.cs and config.architecture == "play-cs":
         cs_params["play-cs"] = config.cs["global"]
     agent = build_agent(config.architecture, cs_params, seeds, engine, config.q_learning)
+    make_world = world_factory or _local_world
     policy = Policy(config.policy)
     curve: list[bool] = []
     counter = PerformanceCounter()
     actions: list[int] = []
+    groups = concurrent_groups(config) if parallel_training else \
+        [[i] for i in range(len(config.phases))]
     try:
-        world: World | None = None
-        for index, phase in enumerate(config.phases):
-            trainer = ReinforcementProgram(RPKind(phase.rp), policy, config.reward,
-                                           config.punishment)
-            world_config = WorldConfig.from_dict({**config.world,
-                                                  "predator_mode": phase.predator})
-            if world is None or world.config != world_config:
-                world = World(world_config)
-                sensors = world.reset(derive_seed(seed, "world", index))
-            learning = _learning_names(config, phase.learn)
-            for cycle in range(phase.cycles):
-                if phase.episode and cycle and cycle % phase.episode == 0:
-                    sensors = world.reset(derive_seed(seed, "episode", index, cycle))
-                left, right = agent.act(sensors, phase.driver)
-                outcome = world.step(left, right)
-                reward = trainer(outcome)
-                agent.reinforce(_everyone(reward), learning)
-                sensors = outcome.sensors
-                if keep_actions:
-                    actions.append(left * 4 + right)
-                if phase.test:
-                    counter.record(outcome)
-                else:
-                    curve.append(trainer.correct(outcome))
+        world: WorldLike | None = None
+        sensors: Sensors | None = None
+        for group in groups:
+            if len(group) == 1:
+                world, sensors, bits, acts = _play_phase(
+                    config, group[0], seed, agent, world, sensors, make_world, 0, policy,
+                    counter, keep_actions)
+            else:
+                assert isinstance(agent, SwitchArchitecture)
+                world, sensors, bits, acts = _play_together(
+                    config, group, seed, agent, world, sensors, make_world, policy,
+                    keep_actions)
+            curve += bits
+            actions += acts
         hashes = agent.population_sha256()
     finally:
         agent.close()
     return RunResult(config.name, run, seed,
                      {"global": counter.P, "play": counter.P_play, "hide": counter.P_hide},
                      _binned(curve, curve_bin), hashes, time.perf_counter() - started, actions)
+
+
+def _world_config(config: RunConfig, index: int) -> WorldConfig:
+    return WorldConfig.from_dict({**config.world, "predator_mode": config.phases[index].predator})
+
+
+def _play_phase(config: RunConfig, index: int, seed: int, agent: Agent, world: WorldLike | None,
+                sensors: Sensors | None, make_world: WorldFactory, slot: int, policy: Policy,
+                counter: PerformanceCounter | None, keep_actions: bool
+                ) -> tuple[WorldLike, Sensors, list[bool], list[int]]:
+    """Phase ``index``: a fresh world when its configuration differs from the last one's."""
+    phase = config.phases[index]
+    trainer = ReinforcementProgram(RPKind(phase.rp), policy, config.reward, config.punishment)
+    world_config = _world_config(config, index)
+    if world is None or sensors is None or world.config != world_config:
+        world = make_world(world_config, slot)
+        sensors = world.reset(derive_seed(seed, "world", index))
+    learning = _learning_names(config, phase.learn)
+    curve: list[bool] = []
+    actions: list[int] = []
+    for cycle in range(phase.cycles):
+        if phase.episode and cycle and cycle % phase.episode == 0:
+            sensors = world.reset(derive_seed(seed, "episode", index, cycle))
+        left, right = agent.act(sensors, phase.driver)
+        outcome = world.step(left, right)
+        reward = trainer(outcome)
+        agent.reinforce(_everyone(reward), learning)
+        sensors = outcome.sensors
+        if keep_actions:
+            actions.append(left * 4 + right)
+        if phase.test:
+            assert counter is not None
+            counter.record(outcome)
+        else:
+            curve.append(trainer.correct(outcome))
+    return world, sensors, curve, actions
+
+
+def concurrent_groups(config: RunConfig) -> list[list[int]]:
+    """The phases, grouped: a group of two is CS-play's and CS-hide's training phases of
+    modular shaping (consecutive, each driven and learnt by one basic CS alone), which touch
+    disjoint classifier systems.  The second must start a fresh world (its world
+    configuration differs from the first's), so that neither sees the other's world; then
+    running them at once gives the sequential result (the effector's shared random draws are
+    kept in order by `_OrderedEffector`)."""
+    groups: list[list[int]] = []
+    phases = config.phases
+    i = 0
+    while i < len(phases):
+        a = phases[i]
+        if (config.architecture == "switch" and i + 1 < len(phases)
+                and _solo(a) and _solo(phases[i + 1]) and a.driver != phases[i + 1].driver
+                and _world_config(config, i) != _world_config(config, i + 1)):
+            groups.append([i, i + 1])
+            i += 2
+        else:
+            groups.append([i])
+            i += 1
+    return groups
+
+
+def _solo(phase: Phase) -> bool:
+    return not phase.test and phase.driver in ("play", "hide") and phase.learn in (
+        (phase.driver,), ())
+
+
+class _OrderedEffector(Effector):
+    """The shared effector for a phase run concurrently with earlier ones: a random move (the
+    only use of the effector's generator) waits until the earlier phases are done, so the
+    draws come in the sequential order."""
+
+    def __init__(self, shared: Effector, earlier: list[threading.Event]) -> None:
+        self.shared = shared
+        self.earlier = earlier
+
+    def __call__(self, bits: int | None) -> tuple[int, int]:
+        if bits is None:
+            for done in self.earlier:
+                done.wait()
+        return self.shared(bits)
+
+
+def _play_together(config: RunConfig, group: list[int], seed: int, agent: SwitchArchitecture,
+                   world: WorldLike | None, sensors: Sensors | None, make_world: WorldFactory,
+                   policy: Policy, keep_actions: bool
+                   ) -> tuple[WorldLike, Sensors, list[bool], list[int]]:
+    done = [threading.Event() for _ in group]
+
+    def job(k: int) -> tuple[WorldLike, Sensors, list[bool], list[int]]:
+        index = group[k]
+        solo = agent.solo(config.phases[index].driver, _OrderedEffector(agent.effector,
+                                                                        done[:k]))
+        try:
+            if k == 0:
+                return _play_phase(config, index, seed, solo, world, sensors, make_world, 0,
+                                   policy, None, keep_actions)
+            return _play_phase(config, index, seed, solo, None, None, make_world, k, policy,
+                               None, keep_actions)
+        finally:
+            done[k].set()
+
+    with ThreadPoolExecutor(max_workers=len(group), thread_name_prefix="phase") as pool:
+        outs = [f.result() for f in [pool.submit(job, k) for k in range(len(group))]]
+    last_world, last_sensors = outs[-1][0], outs[-1][1]
+    return (last_world, last_sensors, [b for o in outs for b in o[2]],
+            [a for o in outs for a in o[3]])
 
 
 def _everyone(reward: float) -> dict[str, float]:

@@ -1,0 +1,120 @@
+"""`alecsys coordinator`: one classifier system's coordinator as its own process.
+
+It owns a `ClassifierSystem` over a `DistributedBackend` attached to workers that the launcher
+started (on any host), and serves the launcher's decide / reinforce / hash / stop requests on
+``alecsys/<run>/<cs>/service/call``, strictly in sequence order.  It holds a liveliness token
+once its subnet answered the probe, and exits (stopping its workers) when the launcher's token
+vanishes, on SIGTERM/SIGINT, or on a stop request.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+from dataclasses import dataclass
+
+from alecsys_net.classifier_system import ClassifierSystem
+from alecsys_net.codec import DecodeError, decode, encode
+from alecsys_net.distributed import DistributedBackend
+from alecsys_net.params import ICSParams
+from alecsys_net.transport import Sample
+from deploy import keys
+from deploy.messages import (
+    REQUEST_TYPES,
+    AckReply,
+    CoordinatorRequest,
+    DecideRequest,
+    DecisionReply,
+    ErrorReply,
+    HashReply,
+    HashRequest,
+    ReinforceRequest,
+    StopRequest,
+)
+from deploy.watchdog import stop_on_signals, wait_while_launcher_lives
+
+
+@dataclass(frozen=True, slots=True)
+class CoordinatorConfig:
+    run: str
+    cs: str
+    params: ICSParams
+    seed: int
+    topology: str
+    listen: str
+    workers_at: tuple[str, ...]
+    low_latency: bool = False
+    startup_timeout: float = 60.0
+
+
+class CoordinatorService:
+    """Serves one ClassifierSystem; requests arrive one at a time (one serving thread)."""
+
+    def __init__(self, cs: ClassifierSystem, stop: threading.Event) -> None:
+        self.cs = cs
+        self.stop = stop
+        self.seq = 0
+        self.last_reply = encode(AckReply(0))
+        self.bad = 0
+
+    def handle(self, sample: Sample) -> bytes:
+        try:
+            req: CoordinatorRequest = decode(sample.payload, REQUEST_TYPES)
+        except DecodeError as err:
+            self.bad += 1
+            return encode(ErrorReply(-1, f"bad request: {err}"))
+        if req.seq == self.seq:
+            return self.last_reply
+        if req.seq != self.seq + 1:
+            return encode(ErrorReply(req.seq, f"out of order: expected seq {self.seq + 1}"))
+        try:
+            reply = self._work(req)
+        except Exception as exc:  # reported to the launcher, which stops the run
+            reply = encode(ErrorReply(req.seq, f"{type(exc).__name__}: {exc}"))
+            self.stop.set()
+        self.seq, self.last_reply = req.seq, reply
+        return reply
+
+    def _work(self, req: CoordinatorRequest) -> bytes:
+        if isinstance(req, DecideRequest):
+            return encode(DecisionReply.of(req.seq, self.cs.decide(tuple(req.messages))))
+        if isinstance(req, ReinforceRequest):
+            self.cs.frozen = req.frozen
+            self.cs.reinforce(req.reward)
+            return encode(AckReply(req.seq))
+        if isinstance(req, HashRequest):
+            return encode(HashReply(req.seq, self.cs.population().sha256()))
+        assert isinstance(req, StopRequest)
+        self.stop.set()
+        return encode(AckReply(req.seq))
+
+
+def run_coordinator(cfg: CoordinatorConfig) -> int:
+    from alecsys_net.fleet_session import fleet_zenoh_config
+    from alecsys_net.zenoh_transport import ZenohTransport
+
+    stop = threading.Event()
+    stop_on_signals(stop)
+    backend = DistributedBackend(cfg.params, cfg.seed, name=cfg.cs,
+                                 workers=len(cfg.workers_at), topology=cfg.topology,
+                                 run=cfg.run, low_latency=cfg.low_latency,
+                                 startup_timeout=cfg.startup_timeout,
+                                 endpoints=list(cfg.workers_at), spawn=False)
+    why = "?"
+    try:
+        cs = ClassifierSystem(cfg.params, cfg.seed, backend)
+        service = CoordinatorService(cs, stop)
+        zcfg = fleet_zenoh_config((cfg.listen,), (), cfg.low_latency)
+        with ZenohTransport(zcfg) as transport:
+            server = transport.serve(keys.cs_call(cfg.run, cfg.cs), service.handle)
+            token = transport.declare_liveliness(keys.cs_ready(cfg.run, cfg.cs))
+            try:
+                why = wait_while_launcher_lives(transport, keys.launcher(cfg.run), stop,
+                                                cfg.startup_timeout)
+            finally:
+                token.close()
+                server.close()
+    finally:
+        backend.close()
+    print(f"coordinator {cfg.cs}: {why}", file=sys.stderr, flush=True)
+    return 0 if why in ("stopped", "launcher gone") else 1

@@ -1,0 +1,109 @@
+"""`RemoteCS`: a classifier system served by a coordinator process, with ClassifierSystem's
+interface (decide, reinforce, frozen, population().sha256(), backend.close()), so that the
+experiment agents and runner drive a deployed fleet unchanged.
+
+``decide_async`` sends the request and returns a future, so that an architecture can have
+several classifier systems compute the same cycle at once (CS-play and CS-hide).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any, TypeVar
+
+from alecsys_net.classifier_system import Decision
+from alecsys_net.codec import decode, encode
+from alecsys_net.errors import AlecsysError
+from alecsys_net.transport import Transport
+from deploy import keys
+from deploy.messages import (
+    AckReply,
+    DecideRequest,
+    DecisionReply,
+    ErrorReply,
+    HashReply,
+    HashRequest,
+    ReinforceRequest,
+    StopRequest,
+)
+
+R = TypeVar("R", AckReply, DecisionReply, HashReply)
+
+
+class CoordinatorError(AlecsysError):
+    """A coordinator refused or failed a request (its reason is the message)."""
+
+
+class _Digest:
+    """What `population()` returns here: only the hash travels, not the rules."""
+
+    def __init__(self, sha: str) -> None:
+        self._sha = sha
+
+    def sha256(self) -> str:
+        return self._sha
+
+
+class _Handle:
+    """`cs.backend.close()` of a remote CS: ask its coordinator to stop."""
+
+    def __init__(self, owner: RemoteCS) -> None:
+        self.owner = owner
+
+    def close(self) -> None:
+        self.owner.stop()
+
+
+class RemoteCS:
+    def __init__(self, transport: Transport, run: str, name: str, timeout: float = 120.0) -> None:
+        self.transport = transport
+        self.run = run
+        self.name = name
+        self.key = keys.cs_call(run, name)
+        self.timeout = timeout
+        self.frozen = False
+        self.backend = _Handle(self)
+        self._seq = 0
+        self._stopped = False
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"cs-{name}")
+
+    def _call(self, request: Any, kind: type[R]) -> R:
+        data = self.transport.request(self.key, encode(request), self.timeout)
+        reply: Any = decode(data, (kind, ErrorReply))
+        if isinstance(reply, ErrorReply):
+            raise CoordinatorError(f"coordinator {self.name!r}: {reply.reason}")
+        if reply.seq != request.seq:
+            raise CoordinatorError(f"coordinator {self.name!r}: answer to seq {reply.seq}, "
+                                   f"asked {request.seq}")
+        out: R = reply
+        return out
+
+    def _next(self) -> int:
+        self._seq += 1
+        return self._seq
+
+    def decide(self, messages: tuple[int, ...]) -> Decision:
+        return self._call(DecideRequest(self._next(), list(messages)), DecisionReply) \
+            .to_decision()
+
+    def decide_async(self, messages: tuple[int, ...]) -> Future[Decision]:
+        """Send now, answer later: the seq is taken here, so calls keep their order."""
+        request = DecideRequest(self._next(), list(messages))
+        return self._pool.submit(
+            lambda: self._call(request, DecisionReply).to_decision())
+
+    def reinforce(self, reward: float) -> None:
+        self._call(ReinforceRequest(self._next(), float(reward), self.frozen), AckReply)
+
+    def population(self) -> _Digest:
+        return _Digest(self._call(HashRequest(self._next()), HashReply).sha256)
+
+    def stop(self) -> None:
+        """Ask the coordinator to stop (it stops its workers); idempotent, never raises."""
+        if self._stopped:
+            return
+        self._stopped = True
+        self._pool.shutdown(wait=True)
+        with contextlib.suppress(Exception):  # the launcher reaps the process anyway
+            self.transport.request(self.key, encode(StopRequest(self._next())), 5.0)
