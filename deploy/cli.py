@@ -1,0 +1,103 @@
+"""`alecsys launch`, `alecsys host`, and the fleet's own processes (`coordinator`,
+`env-service`), which the launcher or a host agent starts."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("launch", help="launch a fleet described in YAML: environment, "
+                              "workers and coordinators as processes, run its schedule")
+    p.add_argument("file", help="fleet YAML file (see deploy/examples/)")
+    p.add_argument("--quick", action="store_true",
+                   help="smoke run: one replication, every phase cut to at most 200 cycles")
+    p.add_argument("--json", action="store_true", help="print one JSON object (the experiment "
+                   "runner's, plus population_sha256 per classifier system)")
+    p.add_argument("--out", help="output folder (default: the file's output)")
+    p.add_argument("--startup-timeout", type=float, default=60.0)
+    p.set_defaults(handler=run_launch)
+
+    h = subparsers.add_parser("host", help="host agent of a multi-host fleet: start once on "
+                              "each machine; launchers ask it to start their processes there")
+    h.add_argument("--name", required=True, help="this host's name in the fleet files")
+    h.add_argument("--listen", action="append", required=True, metavar="EP",
+                   help="Zenoh endpoint, e.g. tcp/0.0.0.0:7600")
+    h.set_defaults(handler=run_host)
+
+    c = subparsers.add_parser("coordinator", help="one classifier system's coordinator over "
+                              "launcher-started workers (started by `alecsys launch`)")
+    c.add_argument("--run", required=True)
+    c.add_argument("--cs", required=True)
+    c.add_argument("--listen", required=True, metavar="EP")
+    c.add_argument("--topology", required=True)
+    c.add_argument("--seed", type=int, required=True)
+    c.add_argument("--params-json", required=True)
+    c.add_argument("--workers-at", nargs="+", required=True, metavar="EP")
+    c.add_argument("--low-latency", action="store_true")
+    c.add_argument("--startup-timeout", type=float, default=60.0)
+    c.set_defaults(handler=run_coordinator)
+
+    e = subparsers.add_parser("env-service", help="the fleet's environment service (worlds "
+                              "for the launcher; started by `alecsys launch`)")
+    e.add_argument("--run", required=True)
+    e.add_argument("--listen", required=True, metavar="EP")
+    e.add_argument("--slots", type=int, default=1)
+    e.add_argument("--low-latency", action="store_true")
+    e.add_argument("--startup-timeout", type=float, default=60.0)
+    e.set_defaults(handler=run_env)
+
+
+def run_launch(args: argparse.Namespace) -> int:
+    import json
+    import signal
+    import sys
+    import time
+    from pathlib import Path
+    from types import FrameType
+
+    from deploy.launcher import launch, write
+    from deploy.schema import load_fleet
+
+    def on_term(signum: int, frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_term)
+    fleet = load_fleet(args.file)
+    started = time.perf_counter()
+    launched = launch(fleet, quick_run=args.quick, startup_timeout=args.startup_timeout)
+    out = Path(args.out) if args.out else fleet.output
+    doc = write(fleet, launched, time.perf_counter() - started, out)
+    if args.json:
+        print(json.dumps(doc))
+    else:
+        print((out / "report.md").read_text())
+        print(f"written to {out}/", file=sys.stderr)
+    return 0
+
+
+def run_host(args: argparse.Namespace) -> int:
+    from deploy.hostagent import run_host_agent
+
+    return run_host_agent(args.name, tuple(args.listen))
+
+
+def run_coordinator(args: argparse.Namespace) -> int:
+    import json
+
+    from alecsys_net.params import ICSParams
+    from deploy.coordinator import CoordinatorConfig
+    from deploy.coordinator import run_coordinator as run
+
+    params = ICSParams.from_mapping(json.loads(args.params_json), "--params-json")
+    return run(CoordinatorConfig(args.run, args.cs, params, args.seed, args.topology,
+                                 args.listen, tuple(args.workers_at), args.low_latency,
+                                 args.startup_timeout))
+
+
+def run_env(args: argparse.Namespace) -> int:
+    from deploy.envservice import run_env_service
+
+    return run_env_service(args.run, args.listen, args.slots, args.low_latency,
+                           args.startup_timeout)

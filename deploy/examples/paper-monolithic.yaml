@@ -1,0 +1,27 @@
+# The paper's monolithic setup (section 4.4, Table 3): one CS-global of 300 rules split over
+# 3 workers (tree fanout 2), the simulated world as a service, on this machine.
+run: paper-monolithic
+output: out/deploy/paper-monolithic
+replications: 1
+seed: 1
+curve_bin: 50
+hosts:
+  local: {address: 127.0.0.1}
+zenoh:
+  base_port: 17400          # launcher 17400, environment 17401, coordinator 17402, workers ...
+environment:
+  kind: world
+  host: local
+  parameters: {}            # WorldConfig fields (docs/world.md); the schedule sets the predator
+architecture: monolithic
+policy: rewards-and-punishments
+classifier_systems:
+  global:
+    population: 300
+    message_list: 1
+    workers: 3
+    topology: tree:2
+    host: local
+schedule:
+  - {name: learn, cycles: 15000, learn: [global], rp: global}
+  - {name: test, cycles: 1000, test: true, rp: global}

@@ -1,0 +1,318 @@
+"""The fleet launcher: start every process of a fleet file, run its schedule, stop them all.
+
+Per replication (each has its own seeds, so its own processes and key namespace
+``<run>-r<i>``): check that the local ports are free, open the launcher's Zenoh peer (it
+connects to the environment, to every coordinator and to every host agent), hold the
+launcher token, start the environment service, every worker and every coordinator (locally
+or through the host agents), wait for their liveliness tokens, run the experiment runner's
+`run_one` over `RemoteCS` clients and `WorldClient`s, and stop everything, whatever happened.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import errno
+import json
+import socket
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import cast
+
+from alecsys_net.classifier_system import ClassifierSystem
+from alecsys_net.errors import AlecsysError
+from alecsys_net.experiments.runner import (
+    RunResult,
+    WorldLike,
+    concurrent_groups,
+    derive_seed,
+    params_of,
+    run_one,
+)
+from alecsys_net.experiments.spec import Experiment, RunConfig
+from alecsys_net.params import ICSParams
+from alecsys_net.transport import Transport
+from deploy import keys
+from deploy.remote_cs import RemoteCS
+from deploy.schema import Fleet
+from deploy.spawner import LocalSpawner, RemoteSpawner, Spawner
+from world.config import WorldConfig
+from world.sensors import Sensors
+from world.sim import StepOutcome
+
+QUICK_CYCLES = 200
+POLL = 0.1
+"""Seconds between process-exit checks while waiting for liveliness events (only spent when
+no event came)."""
+
+
+class LaunchError(AlecsysError):
+    """The fleet could not be started or failed while running."""
+
+
+@dataclass
+class LaunchTiming:
+    ready_seconds: float = 0.0
+    """From the start of the launch to every process alive."""
+    first_cycle_seconds: float = 0.0
+    """From the start of the launch to the end of the first cycle (first world step)."""
+    processes: int = 0
+
+
+@dataclass
+class Launched:
+    experiment: Experiment
+    results: list[RunResult]
+    timings: list[LaunchTiming] = field(default_factory=list)
+
+
+def quick(experiment: Experiment) -> Experiment:
+    """One replication, every phase cut to at most 200 cycles (a smoke run of the file)."""
+    configs = tuple(dataclasses.replace(c, phases=tuple(
+        dataclasses.replace(p, cycles=min(p.cycles, QUICK_CYCLES)) for p in c.phases))
+        for c in experiment.configs)
+    return dataclasses.replace(experiment, configs=configs, runs=1)
+
+
+def launch(fleet: Fleet, quick_run: bool = False, log: Callable[[str], None] | None = None,
+           startup_timeout: float = 60.0) -> Launched:
+    experiment = quick(fleet.experiment) if quick_run else fleet.experiment
+    say = log or (lambda text: print(text, file=sys.stderr, flush=True))
+    out = Launched(experiment, [])
+    for rep in range(experiment.runs):
+        result, timing = launch_run(fleet, experiment.configs[0], rep, experiment.seed,
+                                    experiment.curve_bin, say, startup_timeout)
+        out.results.append(result)
+        out.timings.append(timing)
+        say(f"replication {rep}: P {result.P} in {result.seconds:.1f} s "
+            f"(first cycle {timing.first_cycle_seconds:.2f} s after launch)")
+    return out
+
+
+def check_ports(fleet: Fleet) -> None:
+    """Every local process's port must be free: a clear error before anything starts."""
+    for role, proc in fleet.processes.items():
+        if fleet.hosts[proc.host].remote:
+            continue
+        _, hostport = proc.endpoint.split("/", 1)
+        address, port = hostport.rsplit(":", 1)
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                s.bind((address.strip("[]"), int(port)))
+            except OSError as err:
+                why = "is already in use" if err.errno == errno.EADDRINUSE else \
+                    f"cannot be bound ({err.strerror})"
+                raise LaunchError(f"{role}: port {port} on {address} {why} (fleet file "
+                                  f"{fleet.file}; change zenoh.base_port or the endpoint)") \
+                    from err
+
+
+class _TimedWorld:
+    """A world client that notes when the first cycle (step) finished."""
+
+    def __init__(self, inner: WorldLike, first_step: list[float]) -> None:
+        self.inner = inner
+        self.config = inner.config
+        self.first_step = first_step
+
+    def reset(self, seed: int) -> Sensors:
+        return self.inner.reset(seed)
+
+    def step(self, left: int, right: int) -> StepOutcome:
+        outcome = self.inner.step(left, right)
+        if not self.first_step:
+            self.first_step.append(time.perf_counter())
+        return outcome
+
+
+class FleetEngine:
+    """Builds the architecture's classifier systems as clients of the running coordinators;
+    checks that the runner asks for exactly what each coordinator was started with."""
+
+    def __init__(self, transport: Transport, run: str,
+                 started: dict[str, tuple[ICSParams, int]]) -> None:
+        self.transport, self.run, self.started = transport, run, started
+
+    def build(self, params: ICSParams, seed: int, name: str = "cs") -> ClassifierSystem:
+        if self.started.get(name) != (params, seed):
+            raise LaunchError(f"classifier system {name!r}: the runner asks for other "
+                              f"parameters or seed than its coordinator was started with")
+        return cast(ClassifierSystem, RemoteCS(self.transport, self.run, name))
+
+
+def cs_seeds(config: RunConfig, rep: int, base_seed: int) -> dict[str, tuple[ICSParams, int]]:
+    """Each classifier system's parameters and seed, derived as the experiment runner does."""
+    seed = derive_seed(base_seed, rep)
+    params = params_of(config)
+    names = ("global",) if config.architecture == "monolithic" else ("play", "hide", "switch")
+    return {n: (params[n], derive_seed(seed, n)) for n in names}
+
+
+def _argv(fleet: Fleet, run: str, started: dict[str, tuple[ICSParams, int]],
+          slots: int) -> dict[str, list[str]]:
+    """The `alecsys ...` command line of every process, by role."""
+    low = ["--low-latency"] if fleet.low_latency else []
+    out = {"environment": ["env-service", "--run", run, "--listen",
+                           fleet.endpoint("environment"), "--slots", str(slots), *low]}
+    for name, cs in fleet.classifier_systems.items():
+        params, seed = started[name]
+        pj = json.dumps(dataclasses.asdict(params))
+        eps = fleet.worker_endpoints(name)
+        out[f"coordinator.{name}"] = [
+            "coordinator", "--run", run, "--cs", name, "--listen",
+            fleet.endpoint(f"coordinator.{name}"), "--topology", cs.topology.spec,
+            "--seed", str(seed), "--params-json", pj, "--workers-at", *eps, *low]
+        for i in range(cs.workers):
+            lower = [eps[j] for j in cs.topology.neighbours[i] if j < i]
+            argv = ["worker", "--run", run, "--cs", name, "--index", str(i), "--workers",
+                    str(cs.workers), "--topology", cs.topology.spec, "--listen", eps[i],
+                    "--seed", str(seed), "--params-json", pj, *low]
+            if lower:
+                argv += ["--connect", *lower]
+            out[f"worker.{name}.{i}"] = argv
+    return out
+
+
+def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_bin: int,
+               say: Callable[[str], None], startup_timeout: float = 60.0
+               ) -> tuple[RunResult, LaunchTiming]:
+    from alecsys_net.fleet_session import fleet_zenoh_config
+    from alecsys_net.zenoh_transport import ZenohTransport
+    from world.service import WorldClient
+
+    started_at = time.perf_counter()
+    run = f"{fleet.run}-r{rep}"
+    if fleet.environment.kind != "world":
+        raise LaunchError(f"environment kind {fleet.environment.kind!r}: the robot bridge "
+                          f"offers no service command yet; the launcher can only start "
+                          f"`kind: world`")
+    check_ports(fleet)
+    started = cs_seeds(config, rep, base_seed)
+    slots = 2 if fleet.parallel_training and any(len(g) > 1 for g in concurrent_groups(config)) \
+        else 1
+    commands = _argv(fleet, run, started, slots)
+    remote_hosts = {n for n, h in fleet.hosts.items() if h.remote}
+    connect = [fleet.endpoint("environment"),
+               *(fleet.endpoint(f"coordinator.{n}") for n in fleet.classifier_systems),
+               *(str(fleet.hosts[n].agent) for n in sorted(remote_hosts))]
+    zcfg = fleet_zenoh_config((fleet.endpoint("launcher"),), tuple(dict.fromkeys(connect)),
+                              fleet.low_latency)
+    log_dir = fleet.output / "logs" / f"r{rep}"
+    local = LocalSpawner(log_dir)
+    timing = LaunchTiming(processes=len(commands))
+    with ZenohTransport(zcfg) as transport:
+        spawners: dict[str, Spawner] = {n: RemoteSpawner(transport, n, run)
+                                        for n in remote_hosts}
+        token = transport.declare_liveliness(keys.launcher(run))
+        try:
+            _wait_agents(transport, remote_hosts, fleet, min(startup_timeout, 15.0))
+            for role, argv in commands.items():
+                host = fleet.processes[role].host
+                spawners.get(host, local).spawn(role, argv)
+            say(f"{run}: started {len(commands)} processes on "
+                f"{', '.join(sorted({p.host for p in fleet.processes.values()}))}")
+            _wait_ready(transport, run, fleet, [local, *spawners.values()], startup_timeout)
+            timing.ready_seconds = time.perf_counter() - started_at
+            first: list[float] = []
+
+            def world_factory(cfg: WorldConfig, slot: int) -> WorldLike:
+                return _TimedWorld(WorldClient(transport, keys.world_run(run, slot), cfg,
+                                               timeout=30.0), first)
+
+            engine = FleetEngine(transport, run, started)
+            try:
+                result = run_one(config, rep, base_seed, engine, curve_bin,
+                                 world_factory=world_factory,
+                                 parallel_training=fleet.parallel_training)
+            except Exception as err:
+                raise LaunchError(_explain(err, [local, *spawners.values()])) from err
+            timing.first_cycle_seconds = (first[0] if first else time.perf_counter()) \
+                - started_at
+        finally:
+            token.close()
+            for spawner in [*spawners.values(), local]:
+                spawner.stop_all()
+    return result, timing
+
+
+def _explain(err: Exception, spawners: list[Spawner]) -> str:
+    """The error, plus which processes died and the end of their output."""
+    text = f"the run failed: {type(err).__name__}: {err}"
+    for spawner in spawners:
+        with contextlib.suppress(Exception):
+            for role, code, tail in spawner.exited():
+                text += f"\n  {role} exited with code {code}" + (
+                    "; its last output:\n    " + tail.replace("\n", "\n    ") if tail else "")
+    return text
+
+
+def _wait_agents(transport: Transport, hosts: set[str], fleet: Fleet, timeout: float) -> None:
+    if not hosts:
+        return
+    watch = transport.watch_liveliness("alecsys/host/*/alive")
+    try:
+        want = {keys.host(h, "alive") for h in hosts}
+        deadline = time.monotonic() + timeout
+        while not want <= watch.alive():
+            if time.monotonic() > deadline:
+                missing = sorted(h for h in hosts if keys.host(h, "alive") not in watch.alive())
+                raise LaunchError("host agent(s) not reachable after "
+                                  f"{timeout:g} s: " + ", ".join(
+                                      f"{h} at {fleet.hosts[h].agent}" for h in missing)
+                                  + " (start `alecsys host --name NAME --listen ENDPOINT` "
+                                  "there)")
+            watch.recv(timeout=POLL)
+    finally:
+        watch.close()
+
+
+def _wait_ready(transport: Transport, run: str, fleet: Fleet, spawners: list[Spawner],
+                timeout: float) -> None:
+    """Liveliness events until the environment and every coordinator (whose subnets answered
+    their probe) hold their tokens; a process that exits first fails the launch at once."""
+    want = {keys.env_ready(run): "environment"}
+    want.update({keys.cs_ready(run, n): f"coordinator.{n}" for n in fleet.classifier_systems})
+    watch = transport.watch_liveliness(keys.ready_all(run))
+    try:
+        deadline = time.monotonic() + timeout
+        last_check = 0.0
+        while not set(want) <= watch.alive():
+            now = time.monotonic()
+            if now - last_check >= POLL:
+                last_check = now
+                for spawner in spawners:
+                    dead = spawner.exited()
+                    if dead:
+                        role, code, tail = dead[0]
+                        raise LaunchError(f"{role} exited with code {code} during start-up"
+                                          + ("; its last output:\n    "
+                                             + tail.replace("\n", "\n    ") if tail else ""))
+            if now > deadline:
+                missing = sorted(r for k, r in want.items() if k not in watch.alive())
+                raise LaunchError(f"not alive after {timeout:g} s: {', '.join(missing)}")
+            watch.recv(timeout=POLL)
+    finally:
+        watch.close()
+
+
+def write(fleet: Fleet, launched: Launched, seconds: float, out: Path | None = None
+          ) -> dict[str, object]:
+    """The experiment runner's outputs (results.json, runs.csv, report.md, PNGs); the
+    returned object (the runner's --json object) and results.json also get the final
+    population_sha256 per classifier system and the launch timings."""
+    from alecsys_net.experiments.report import write_outputs
+
+    folder = out or fleet.output
+    doc: dict[str, object] = write_outputs(folder, launched.experiment, launched.results,
+                                           seconds)
+    doc["population_sha256"] = launched.results[-1].population_sha256 if launched.results \
+        else {}
+    doc["launch"] = [dataclasses.asdict(t) for t in launched.timings]
+    full = json.loads((folder / "results.json").read_text())
+    full.update({"population_sha256": doc["population_sha256"], "launch": doc["launch"]})
+    (folder / "results.json").write_text(json.dumps(full, indent=1))
+    return doc

@@ -1,0 +1,123 @@
+"""Starting and stopping a run's processes on one host: here (`LocalSpawner`) or through the
+host agent of a remote machine (`RemoteSpawner`), with one interface.
+
+Children are `alecsys ...` subprocesses (never a fork after a Zenoh session is open), each in
+its own process session, so a terminal's Ctrl-C reaches only the launcher, which stops them;
+their output goes to a log file whose tail explains a failed start.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Protocol
+
+from alecsys_net.codec import decode, encode
+from alecsys_net.errors import AlecsysError
+from alecsys_net.transport import Transport
+from deploy import keys
+from deploy.messages import (
+    HostErrorReply,
+    SpawnReply,
+    SpawnRequest,
+    StatusReply,
+    StatusRequest,
+    StopRunRequest,
+)
+
+TAIL_LINES = 12
+
+
+class SpawnError(AlecsysError):
+    """A process could not be started or a host agent refused."""
+
+
+class Spawner(Protocol):
+    def spawn(self, role: str, argv: list[str]) -> None: ...
+
+    def exited(self) -> list[tuple[str, int, str]]:
+        """(role, exit code, output tail) of every process that has exited."""
+        ...
+
+    def stop_all(self) -> None: ...
+
+
+class LocalSpawner:
+    """Processes on this machine."""
+
+    def __init__(self, log_dir: Path | None = None) -> None:
+        self.log_dir = log_dir or Path(tempfile.mkdtemp(prefix="alecsys-fleet-"))
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.logs: dict[str, Path] = {}
+
+    def spawn(self, role: str, argv: list[str]) -> None:
+        log = self.log_dir / f"{role}.log"
+        with log.open("wb") as out:
+            self.procs[role] = subprocess.Popen(
+                [sys.executable, "-m", "alecsys_net.cli", *argv], stdin=subprocess.DEVNULL,
+                stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+        self.logs[role] = log
+
+    def exited(self) -> list[tuple[str, int, str]]:
+        return [(role, code, self.tail(role)) for role, p in self.procs.items()
+                if (code := p.poll()) is not None]
+
+    def tail(self, role: str) -> str:
+        try:
+            lines = self.logs[role].read_text(errors="replace").splitlines()
+        except OSError:
+            return ""
+        return "\n".join(lines[-TAIL_LINES:])
+
+    def stop_all(self, grace: float = 5.0) -> None:
+        """SIGTERM every process group, wait, SIGKILL what is left, reap all; idempotent."""
+        for sig, wait in ((signal.SIGTERM, grace), (signal.SIGKILL, 5.0)):
+            live = [p for p in self.procs.values() if p.poll() is None]
+            for p in live:
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.killpg(p.pid, sig)
+            deadline = time.monotonic() + wait
+            for p in live:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    p.wait(timeout=max(0.0, deadline - time.monotonic()))
+
+    @property
+    def pids(self) -> list[int]:
+        return [p.pid for p in self.procs.values()]
+
+
+class RemoteSpawner:
+    """Processes on another machine, started by its `alecsys host` agent."""
+
+    def __init__(self, transport: Transport, host: str, run: str) -> None:
+        self.transport = transport
+        self.host = host
+        self.run = run
+
+    def _call(self, what: str, request: Any, kind: type, timeout: float = 10.0) -> Any:
+        try:
+            data = self.transport.request(keys.host(self.host, what), encode(request), timeout)
+        except Exception as err:
+            raise SpawnError(f"host agent {self.host!r}: {err}") from err
+        reply: Any = decode(data, (kind, HostErrorReply))
+        if isinstance(reply, HostErrorReply):
+            raise SpawnError(f"host agent {self.host!r}: {reply.reason}")
+        return reply
+
+    def spawn(self, role: str, argv: list[str]) -> None:
+        self._call("spawn", SpawnRequest(self.run, role, argv), SpawnReply)
+
+    def exited(self) -> list[tuple[str, int, str]]:
+        reply: StatusReply = self._call("status", StatusRequest(self.run), StatusReply)
+        return [tuple(e) for e in reply.exited]  # type: ignore[misc]
+
+    def stop_all(self) -> None:
+        with contextlib.suppress(SpawnError):
+            self._call("stop", StopRunRequest(self.run), StatusReply, timeout=20.0)
