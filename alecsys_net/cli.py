@@ -20,6 +20,7 @@ REGISTRARS: tuple[str, ...] = (
     "alecsys_net.commands.experiment",
     "world.cli",
     "workers.cli",
+    "robot_bridge.cli",
     "deploy.cli",
 )
 

@@ -16,8 +16,14 @@ from alecsys_net.errors import CliError
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser("experiment", help="run a paper experiment (table1, table3) or a "
                               "YAML experiment file")
-    p.add_argument("name", help="built-in experiment (table1, table3, demo) or a YAML file")
+    p.add_argument("name", help="built-in experiment (table1, table3, demo, robot) or a YAML "
+                   "file")
     _common(p)
+    p.add_argument("--lesion", help="robot only: none, noise, inverted-eyes, blind-eye, "
+                   "bad-motors or all (default all)")
+    p.add_argument("--trainer", help="robot only: intention, result or both (default both)")
+    p.add_argument("--serial", action="store_true", help="robot only: drive a bench-robot "
+                   "process through the bridge and a pseudo-terminal instead of in-process")
     p.set_defaults(handler=run)
     d = subparsers.add_parser("demo", help="the main job: a short real experiment (Table 1's "
                               "ML=1 row against the peers) on worker processes over Zenoh")
@@ -49,6 +55,10 @@ def run_demo(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.name == "robot":
+        from robot_bridge.experiment import run_cli
+
+        return run_cli(args)
     from tqdm import tqdm
 
     from alecsys_net.engine_spec import EngineSpec

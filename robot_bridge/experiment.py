@@ -1,0 +1,310 @@
+"""`alecsys experiment robot`: section 6.4's study of training policies, over seeds.
+
+One run: a fresh 300-rule classifier system (robot_bridge/learner.py) drives the bench robot
+for CYCLES cycles with one trainer; the lamp is moved far away (to the room corner farthest
+from the robot) at LAMP_MOVE_CYCLE, except in the blind-eye condition (as in the paper, where
+the task was hard enough).  Figures of merit:
+- final intensity: the frontal central eye's reading (0..255) averaged over the last 100 cycles;
+- reached: the robot is within REACH_DISTANCE cm of the lamp's centre (30 cm from its rim) at
+  the end of the run;
+- cycles until reached: first cycle within REACH_DISTANCE, before the lamp moves and after it.
+
+By default the robot model is called in-process (fast); `--serial` runs the real chain: bridge
+-> pseudo-terminal -> `alecsys bench-robot` process (the runs are identical, see the tests).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from alecsys_net.errors import CliError
+from robot_bridge.bridge import LocalRobot, RobotBridge, RobotLink
+from robot_bridge.learner import RobotLearner
+from robot_bridge.robot_model import LESIONS, LampMove, RobotModel, lesion_config
+from robot_bridge.trainers import TRAINERS, make_trainer
+
+CYCLES = 600
+LAMP_MOVE_CYCLE = 300
+REACH_DISTANCE = 40.0
+FINAL_WINDOW = 100
+REWARD_WINDOW = 20
+DEFAULT_RUNS = 10
+
+
+@dataclass
+class RunTrace:
+    """Per-cycle records of one run."""
+
+    lesion: str
+    trainer: str
+    seed: int
+    intensity: list[int]
+    reward: list[float]
+    distance: list[float]
+    lamp_move: int | None
+
+    @property
+    def final_intensity(self) -> float:
+        return float(np.mean(self.intensity[-FINAL_WINDOW:]))
+
+    @property
+    def reached(self) -> bool:
+        return self.distance[-1] < REACH_DISTANCE
+
+    def cycles_to_reach(self, after: int = 0) -> int | None:
+        """Cycles from `after` until the robot first comes within REACH_DISTANCE."""
+        end = len(self.distance) if self.lamp_move is None or after else self.lamp_move
+        for i in range(after, end):
+            if self.distance[i] < REACH_DISTANCE:
+                return i + 1 - after
+        return None
+
+
+def condition(lesion: str, cycles: int = CYCLES) -> tuple[Any, int | None]:
+    """The bench robot's configuration and the lamp-move cycle for one lesion."""
+    cfg = lesion_config(lesion)
+    if lesion == "blind-eye":
+        return cfg, None
+    move = max(1, round(LAMP_MOVE_CYCLE * cycles / CYCLES))
+    return replace(cfg, lamp_moves=(LampMove(move),)), move
+
+
+def run_once(link: RobotLink, trainer_name: str, seed: int, cycles: int, lesion: str,
+             lamp_move: int | None) -> RunTrace:
+    """Learn on `link` for `cycles` cycles: sense -> propose -> move -> judge -> reinforce."""
+    learner = RobotLearner(seed)
+    trainer = make_trainer(trainer_name)
+    trace = RunTrace(lesion, trainer_name, seed, [], [], [], lamp_move)
+    try:
+        sensors = link.reset(seed)
+        for _ in range(cycles):
+            command = learner.propose(sensors)
+            outcome = link.step(*command)
+            reward = trainer.judge(sensors, command, outcome.sensors)
+            learner.reinforce(reward)
+            sensors = outcome.sensors
+            trace.intensity.append(sensors.front_intensity)
+            trace.reward.append(reward)
+            trace.distance.append(link.truth().distance)
+    finally:
+        learner.close()
+    return trace
+
+
+def run_local(lesion: str, trainer: str, seed: int, cycles: int = CYCLES) -> RunTrace:
+    cfg, move = condition(lesion, cycles)
+    return run_once(LocalRobot(RobotModel(cfg)), trainer, seed, cycles, lesion, move)
+
+
+def run_serial(lesion: str, trainer: str, seed: int, cycles: int = CYCLES,
+               log: Path | None = None) -> RunTrace:
+    """The real chain: a bench-robot process on a new pseudo-terminal, the bridge on it."""
+    from alecsys_net.testing import ProcessGroup
+
+    _, move = condition(lesion, cycles)
+    args = ["--port", "pty", "--lesion", lesion]
+    if move is not None:
+        args += ["--lamp-move", str(move)]
+    with ProcessGroup() as group:
+        proc = group.spawn("robot_bridge.bench_robot", *args)
+        path = group.wait_for_line(proc, r"^PORT ").split(maxsplit=1)[1]
+        with RobotBridge(path, log=log) as bridge:
+            return run_once(bridge, trainer, seed, cycles, lesion, move)
+
+
+def summarise(traces: Sequence[RunTrace]) -> dict[str, Any]:
+    finals = [t.final_intensity for t in traces]
+    return {"lesion": traces[0].lesion, "trainer": traces[0].trainer, "runs": len(traces),
+            "final_intensity_mean": round(float(np.mean(finals)), 2),
+            "final_intensity_std": round(float(np.std(finals)), 2),
+            "reached_fraction": round(float(np.mean([t.reached for t in traces])), 3)}
+
+
+def window_means(values: Sequence[float], window: int = REWARD_WINDOW) -> np.ndarray:
+    """Means over consecutive windows of `window` cycles (the paper's average reward)."""
+    x = np.asarray(values, dtype=float)
+    n = len(x) // window
+    return x[:n * window].reshape(n, window).mean(axis=1) if n else x[:0]
+
+
+def _mean_or_none(values: list[int | None]) -> float | None:
+    got = [v for v in values if v is not None]
+    return round(float(np.mean(got)), 1) if got else None
+
+
+def save(out: Path, traces: Sequence[RunTrace]) -> dict[str, Any]:
+    """robot-LESION-TRAINER.json: the summary, mean curves and per-run figures."""
+    doc = summarise(traces)
+    move = traces[0].lamp_move
+    doc["details"] = {
+        "cycles": len(traces[0].intensity), "lamp_move": move,
+        "seeds": [t.seed for t in traces],
+        "cycles_to_reach_mean": _mean_or_none([t.cycles_to_reach() for t in traces]),
+        "reached_before_move": float(np.mean([t.cycles_to_reach() is not None
+                                              for t in traces])),
+        "cycles_to_reach_after_move_mean": (None if move is None else _mean_or_none(
+            [t.cycles_to_reach(move) for t in traces])),
+        "final_distance_mean": round(float(np.mean([t.distance[-1] for t in traces])), 1),
+        "final_reward_mean": round(float(np.mean([np.mean(t.reward[-FINAL_WINDOW:])
+                                                  for t in traces])), 2),
+        "intensity_curve": np.mean([t.intensity for t in traces], axis=0).round(2).tolist(),
+        "reward_curve": np.mean([window_means(t.reward) for t in traces],
+                                axis=0).round(3).tolist(),
+        "per_run": [{"seed": t.seed, "final_intensity": t.final_intensity,
+                     "reached": t.reached, "final_distance": round(t.distance[-1], 1),
+                     "cycles_to_reach": t.cycles_to_reach()} for t in traces],
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"robot-{doc['lesion']}-{doc['trainer']}.json").write_text(json.dumps(doc, indent=1))
+    return doc
+
+
+def load_all(out: Path) -> dict[tuple[str, str], dict[str, Any]]:
+    docs = {}
+    for path in sorted(out.glob("robot-*-*.json")):
+        doc = json.loads(path.read_text())
+        if isinstance(doc, dict) and "details" in doc:
+            docs[(doc["lesion"], doc["trainer"])] = doc
+    return docs
+
+
+def plots(out: Path, lesion: str, docs: dict[tuple[str, str], dict[str, Any]]) -> list[Path]:
+    """Figs. 17/20/22/23 (intensity per cycle), 18/21 (average reward per 20 cycles) for the
+    trainers run on this lesion, and Fig. 19's overlay for reward-the-result."""
+    from alecsys_net.plots import _pyplot
+
+    plt = _pyplot()
+    written = []
+    runs = {t: docs[(lesion, t)] for t in TRAINERS if (lesion, t) in docs}
+    if not runs:
+        return written
+    labels = {"intention": "reward-the-intention", "result": "reward-the-result"}
+    for what in ("intensity", "reward"):
+        fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+        for trainer, doc in runs.items():
+            d = doc["details"]
+            if what == "intensity":
+                y = d["intensity_curve"]
+                x = np.arange(1, len(y) + 1)
+            else:
+                y = d["reward_curve"]
+                x = (np.arange(len(y)) + 1) * REWARD_WINDOW
+            ax.plot(x, y, label=f"{labels[trainer]} ({doc['runs']} runs)", lw=1.3)
+        move = next(iter(runs.values()))["details"]["lamp_move"]
+        if move is not None:
+            ax.axvline(move, color="grey", ls="--", lw=0.8, label="lamp moved")
+        ylabel = ("light intensity (frontal central eye, mean over runs)" if what == "intensity"
+                  else f"average reward per {REWARD_WINDOW} cycles")
+        ax.set(title=f"AutoNoMouse, lesion: {lesion}", xlabel="cycle", ylabel=ylabel)
+        if what == "intensity":
+            ax.set_ylim(0, 260)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+        fig.tight_layout()
+        path = out / f"robot-{lesion}-{what}.png"
+        fig.savefig(path)
+        plt.close(fig)
+        written.append(path)
+    for trainer, doc in runs.items():
+        d = doc["details"]
+        fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+        y = d["intensity_curve"]
+        ax.plot(np.arange(1, len(y) + 1), y, label="light intensity", lw=1.2)
+        r = np.asarray(d["reward_curve"]) * 25
+        ax.plot((np.arange(len(r)) + 1) * REWARD_WINDOW, r, label="average reward x 25",
+                lw=1.4, marker=".")
+        ax.set(title=f"{labels[trainer]}, lesion: {lesion} (cf. Fig. 19)", xlabel="cycle")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+        fig.tight_layout()
+        path = out / f"robot-{lesion}-{trainer}-overlay.png"
+        fig.savefig(path)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def summary_table(docs: dict[tuple[str, str], dict[str, Any]]) -> str:
+    """summary.md: every condition found in the folder."""
+    lines = ["# AutoNoMouse: training policies under noise and lesions (section 6.4)", "",
+             f"Means over seeds. Intensity: frontal central eye (0..255), mean over the last "
+             f"{FINAL_WINDOW} cycles. Reached: within {REACH_DISTANCE:g} cm of the lamp at the "
+             f"end. Cycles to reach: first time within {REACH_DISTANCE:g} cm (mean over the "
+             f"runs that got there, before / after the lamp moved).", "",
+             "| lesion | trainer | runs | intensity (last 100) | std | reached | "
+             "cycles to reach | after lamp move | final reward |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    order = {name: i for i, name in enumerate(LESIONS)}
+    for (lesion, trainer), doc in sorted(docs.items(),
+                                         key=lambda kv: (order.get(kv[0][0], 99), kv[0][1])):
+        d = doc["details"]
+        lines.append(
+            f"| {lesion} | {trainer} | {doc['runs']} | {doc['final_intensity_mean']:.1f} | "
+            f"{doc['final_intensity_std']:.1f} | {doc['reached_fraction']:.2f} | "
+            f"{_fmt(d['cycles_to_reach_mean'])} ({d['reached_before_move']:.0%}) | "
+            f"{_fmt(d['cycles_to_reach_after_move_mean'])} | {d['final_reward_mean']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _fmt(value: float | None) -> str:
+    return "-" if value is None else f"{value:.0f}"
+
+
+def run_cli(args: argparse.Namespace) -> int:
+    """The handler behind `alecsys experiment robot`."""
+    lesions = list(LESIONS) if args.lesion in (None, "all") else [args.lesion]
+    trainers = list(TRAINERS) if args.trainer in (None, "both") else [args.trainer]
+    for lesion in lesions:
+        if lesion not in LESIONS:
+            raise CliError(f"--lesion must be one of {', '.join(LESIONS)} or all, "
+                           f"got {lesion!r}")
+    for trainer in trainers:
+        if trainer not in TRAINERS:
+            raise CliError(f"--trainer must be one of {', '.join(TRAINERS)} or both, "
+                           f"got {trainer!r}")
+    runs = DEFAULT_RUNS if args.runs is None else args.runs
+    if runs < 1:
+        raise CliError(f"--runs must be at least 1, got {runs}")
+    base = 0 if args.seed is None else args.seed
+    if base < 0:
+        raise CliError(f"--seed must be >= 0, got {base}")
+    scale = float(getattr(args, "scale", 1.0) or 1.0)
+    if not 0 < scale <= 100:
+        raise CliError(f"--scale must be in (0, 100], got {scale}")
+    cycles = max(FINAL_WINDOW + 1, round(CYCLES * scale))
+    out = Path(args.out or "out/robot")
+    serial = bool(getattr(args, "serial", False))
+    docs = []
+    for lesion in lesions:
+        for trainer in trainers:
+            traces = []
+            for i in range(runs):
+                if serial:
+                    log = out / "logs" / f"{lesion}-{trainer}-{base + i}.jsonl"
+                    log.parent.mkdir(parents=True, exist_ok=True)
+                    log.unlink(missing_ok=True)
+                    traces.append(run_serial(lesion, trainer, base + i, cycles, log))
+                else:
+                    traces.append(run_local(lesion, trainer, base + i, cycles))
+            docs.append(save(out, traces))
+            print(f"{lesion} / {trainer}: intensity {docs[-1]['final_intensity_mean']:.1f}, "
+                  f"reached {docs[-1]['reached_fraction']:.2f}", file=sys.stderr)
+        plots(out, lesion, load_all(out))
+    (out / "summary.md").write_text(summary_table(load_all(out)))
+    public = [{k: d[k] for k in ("lesion", "trainer", "runs", "final_intensity_mean",
+                                 "final_intensity_std", "reached_fraction")} for d in docs]
+    if args.json:
+        print(json.dumps(public[0] if len(public) == 1 else public))
+    else:
+        print((out / "summary.md").read_text())
+        print(f"written to {out}/ (summary.md, robot-*.json, robot-*.png)")
+    return 0
+
