@@ -66,8 +66,9 @@ def run_launch(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_term)
     fleet = load_fleet(args.file)
     started = time.perf_counter()
-    launched = launch(fleet, quick_run=args.quick, startup_timeout=args.startup_timeout)
     out = Path(args.out) if args.out else fleet.output
+    launched = launch(fleet, quick_run=args.quick, startup_timeout=args.startup_timeout,
+                      out=out)
     doc = write(fleet, launched, time.perf_counter() - started, out)
     if args.json:
         print(json.dumps(doc))

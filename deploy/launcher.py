@@ -78,18 +78,21 @@ def quick(experiment: Experiment) -> Experiment:
 
 
 def launch(fleet: Fleet, quick_run: bool = False, log: Callable[[str], None] | None = None,
-           startup_timeout: float = 60.0) -> Launched:
+           startup_timeout: float = 60.0, out: Path | None = None) -> Launched:
+    """Every replication of the fleet (one with ``quick_run``); processes' logs go to
+    ``out/logs/r<i>/`` (default: the fleet's output folder)."""
     experiment = quick(fleet.experiment) if quick_run else fleet.experiment
     say = log or (lambda text: print(text, file=sys.stderr, flush=True))
-    out = Launched(experiment, [])
+    done = Launched(experiment, [])
     for rep in range(experiment.runs):
         result, timing = launch_run(fleet, experiment.configs[0], rep, experiment.seed,
-                                    experiment.curve_bin, say, startup_timeout)
-        out.results.append(result)
-        out.timings.append(timing)
+                                    experiment.curve_bin, say, startup_timeout,
+                                    out or fleet.output)
+        done.results.append(result)
+        done.timings.append(timing)
         say(f"replication {rep}: P {result.P} in {result.seconds:.1f} s "
             f"(first cycle {timing.first_cycle_seconds:.2f} s after launch)")
-    return out
+    return done
 
 
 def check_ports(fleet: Fleet) -> None:
@@ -178,8 +181,8 @@ def _argv(fleet: Fleet, run: str, started: dict[str, tuple[ICSParams, int]],
 
 
 def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_bin: int,
-               say: Callable[[str], None], startup_timeout: float = 60.0
-               ) -> tuple[RunResult, LaunchTiming]:
+               say: Callable[[str], None], startup_timeout: float = 60.0,
+               out: Path | None = None) -> tuple[RunResult, LaunchTiming]:
     from alecsys_net.fleet_session import fleet_zenoh_config
     from alecsys_net.zenoh_transport import ZenohTransport
     from world.service import WorldClient
@@ -201,7 +204,7 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
                *(str(fleet.hosts[n].agent) for n in sorted(remote_hosts))]
     zcfg = fleet_zenoh_config((fleet.endpoint("launcher"),), tuple(dict.fromkeys(connect)),
                               fleet.low_latency)
-    log_dir = fleet.output / "logs" / f"r{rep}"
+    log_dir = (out or fleet.output) / "logs" / f"r{rep}"
     local = LocalSpawner(log_dir)
     timing = LaunchTiming(processes=len(commands))
     with ZenohTransport(zcfg) as transport:

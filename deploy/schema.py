@@ -279,6 +279,10 @@ def _classifier_systems(node: Any, arch: str, hosts: dict[str, Host],
                         where: Where) -> dict[str, CSDeploy]:
     m = mapping(node, where)
     wanted = CS_OF[arch]
+    for name in m:
+        if name not in wanted and any(name in names for names in CS_OF.values()):
+            raise where.child(name, m).error(f"architecture {arch!r} has no classifier system "
+                                             f"{name!r} (it has: {', '.join(wanted)})")
     check_keys(m, set(wanted), where)
     for name in wanted:
         if name not in m:
@@ -309,7 +313,8 @@ def _classifier_systems(node: Any, arch: str, hosts: dict[str, Host],
         try:
             topology = Topology.parse(spec, workers)
         except ConfigError as err:
-            raise tw.error(f"{err} (this CS has {workers} workers)") from err
+            hint = "" if "workers" in str(err) else f" (this CS has {workers} workers)"
+            raise tw.error(f"{err}{hint}") from err
         host = _host_ref(c.get("host"), hosts, cw.child("host", c))
         hw = cw.child("worker_hosts", c)
         placed = c.get("worker_hosts")

@@ -121,3 +121,21 @@ class RemoteSpawner:
     def stop_all(self) -> None:
         with contextlib.suppress(SpawnError):
             self._call("stop", StopRunRequest(self.run), StatusReply, timeout=20.0)
+
+
+def leftover_pids(run: str) -> list[int]:
+    """Processes on this machine started for run ``run`` (any replication) that still exist:
+    after a launch ends this must be empty (tests use it to find orphans)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            argv = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        for i, arg in enumerate(argv[:-1]):
+            if arg == b"--run" and argv[i + 1].decode(errors="replace").startswith(f"{run}-r"):
+                found.append(int(entry.name))
+                break
+    return found

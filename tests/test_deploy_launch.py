@@ -1,0 +1,104 @@
+"""`alecsys launch`: the examples run as separate processes and give the in-process results
+(P values and population_sha256 per CS); a failed start and SIGINT leave no process behind."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from alecsys_net.engine_spec import EngineSpec
+from alecsys_net.experiments.runner import run_one
+from alecsys_net.testing import ProcessGroup
+from deploy.launcher import LaunchError, launch, quick
+from deploy.schema import load_fleet
+from deploy.spawner import leftover_pids
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "deploy" / "examples"
+
+
+def _launch_cli(path: Path, out: Path, *extra: str, timeout: float = 120.0
+                ) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "alecsys_net.cli", "launch", str(path),
+                           "--out", str(out), *extra], capture_output=True, text=True,
+                          timeout=timeout, start_new_session=True)
+
+
+def _no_orphans(run: str, within: float = 10.0) -> None:
+    deadline = time.monotonic() + within
+    while leftover_pids(run) and time.monotonic() < deadline:
+        time.sleep(0.1)  # processes exiting on their own: polling their disappearance
+    assert leftover_pids(run) == []
+
+
+@pytest.mark.parametrize("name", ["paper-monolithic", "torus-2x2", "tree-7", "switch-modular"])
+def test_example_quick_equals_in_process(name: str, tmp_path: Path) -> None:
+    path = EXAMPLES / f"{name}.yaml"
+    fleet = load_fleet(path)
+    done = _launch_cli(path, tmp_path, "--quick", "--json")
+    assert done.returncode == 0, done.stderr[-3000:]
+    doc = json.loads(done.stdout)
+    for file in ("results.json", "runs.csv", "report.md", "curves.csv"):
+        assert (tmp_path / file).exists()
+    full = json.loads((tmp_path / "results.json").read_text())
+    experiment = quick(fleet.experiment)
+    partitions = max(c.workers for c in fleet.classifier_systems.values())
+    local = run_one(experiment.configs[0], 0, experiment.seed,
+                    EngineSpec("inprocess", partitions), experiment.curve_bin)
+    assert full["runs"][0]["P"] == local.P
+    assert full["runs"][0]["curve"] == local.curve
+    assert doc["population_sha256"] == local.population_sha256
+    assert set(doc["population_sha256"]) == set(fleet.classifier_systems)
+    assert doc["launch"][0]["first_cycle_seconds"] > 0
+    _no_orphans(fleet.run)
+
+
+def test_port_taken_fails_clearly_without_orphans(tmp_path: Path) -> None:
+    path = EXAMPLES / "paper-monolithic.yaml"
+    fleet = load_fleet(path)
+    port = int(fleet.endpoint("worker.global.1").rsplit(":", 1)[1])
+    with socket.socket() as blocker:
+        blocker.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        blocker.bind(("127.0.0.1", port))
+        blocker.listen()
+        done = _launch_cli(path, tmp_path, "--quick")
+    assert done.returncode != 0
+    assert f"worker.global.1: port {port} on 127.0.0.1 is already in use" in done.stderr
+    _no_orphans(fleet.run)
+
+
+def test_process_dying_at_start_fails_the_launch(tmp_path: Path,
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """A port taken after the check (a race): the worker exits, the launch names it."""
+    fleet = load_fleet(EXAMPLES / "paper-monolithic.yaml")
+    port = int(fleet.endpoint("worker.global.2").rsplit(":", 1)[1])
+    monkeypatch.setattr("deploy.launcher.check_ports", lambda fleet: None)
+    with socket.socket() as blocker:
+        blocker.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        blocker.bind(("127.0.0.1", port))
+        blocker.listen()
+        with pytest.raises(LaunchError, match=r"worker\.global\.2 exited with code"):
+            launch(fleet, quick_run=True, log=lambda text: None, startup_timeout=30.0,
+                   out=tmp_path)
+    _no_orphans(fleet.run)
+
+
+def test_sigint_stops_everything(process_group: ProcessGroup, tmp_path: Path) -> None:
+    path = EXAMPLES / "paper-monolithic.yaml"
+    fleet = load_fleet(path)
+    proc = process_group.spawn("alecsys_net.cli", "launch", str(path), "--out", str(tmp_path))
+    process_group.wait_for_line(proc, r"started \d+ processes", timeout=30)
+    deadline = time.monotonic() + 30
+    while len(leftover_pids(fleet.run)) < 5 and time.monotonic() < deadline:
+        time.sleep(0.05)  # waiting for the children to appear in /proc
+    assert len(leftover_pids(fleet.run)) == 5
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=30) == 130, process_group.output(proc)
+    assert "interrupted" in process_group.output(proc)
+    _no_orphans(fleet.run, within=2.0)

@@ -1,0 +1,137 @@
+"""The fleet schema: the examples parse, and malformed files give the intended message with
+the file, the line and the key path (deploy/schema.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from alecsys_net.errors import ConfigError
+from deploy.launcher import quick
+from deploy.schema import load_fleet, parse_fleet
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "deploy" / "examples"
+
+GOOD = """\
+run: t
+hosts:
+  a: {address: 127.0.0.1}
+  b: {address: 10.0.0.2, agent: tcp/10.0.0.2:7600}
+zenoh:
+  base_port: 18000
+environment:
+  kind: world
+  parameters: {arena_width: 80}
+architecture: monolithic
+classifier_systems:
+  global:
+    population: 300
+    workers: 3
+    topology: tree:2
+    worker_hosts: [a, b, b]
+    params: {bid_tax: 0.02}
+schedule:
+  - {name: learn, cycles: 100, learn: [global]}
+  - {name: test, cycles: 50, test: true}
+"""
+
+
+def test_good_file_parses_into_the_experiment() -> None:
+    f = parse_fleet(GOOD, "good.yaml")
+    assert f.run == "t" and f.architecture == "monolithic"
+    cs = f.classifier_systems["global"]
+    assert cs.workers == 3 and cs.topology.spec == "tree:2"
+    assert cs.params.population == 300 and cs.params.bid_tax == 0.02 and cs.params.k == 9
+    assert f.config.cs["global"] == cs.params
+    assert f.config.world == {"arena_width": 80}
+    assert f.endpoint("launcher") == "tcp/127.0.0.1:18000"
+    assert f.endpoint("environment") == "tcp/127.0.0.1:18001"
+    assert f.endpoint("coordinator.global") == "tcp/127.0.0.1:18002"
+    assert f.worker_endpoints("global") == ["tcp/127.0.0.1:18003", "tcp/10.0.0.2:18004",
+                                            "tcp/10.0.0.2:18005"]
+    assert [p.cycles for p in quick(f.experiment).configs[0].phases] == [100, 50]
+
+
+@pytest.mark.parametrize("path", sorted(EXAMPLES.rglob("*.yaml")), ids=lambda p: p.stem)
+def test_examples_parse(path: Path) -> None:
+    f = load_fleet(path)
+    assert f.processes and f.experiment.configs[0].phases
+
+
+def _bad(old: str, new: str) -> str:
+    assert old in GOOD, old
+    return GOOD.replace(old, new)
+
+
+# (file text, expected fragments of the message): ten (and more) malformed files
+MALFORMED = {
+    "typo-top-level": (_bad("architecture:", "architecure:"),
+                       ["bad.yaml:10: architecure: unknown key", "did you mean 'architecture'"]),
+    "typo-cs-key": (_bad("    workers: 3", "    wrokers: 3"),
+                    ["bad.yaml:14: classifier_systems.global.wrokers", "did you mean 'workers'"]),
+    "typo-ics-param": (_bad("bid_tax: 0.02", "bid_tx: 0.02"),
+                       ["classifier_systems.global.params.bid_tx", "did you mean 'bid_tax'"]),
+    "typo-world-field": (_bad("arena_width: 80", "arena_widht: 80"),
+                         ["environment.parameters.arena_widht", "did you mean 'arena_width'"]),
+    "wrong-type": (_bad("population: 300", "population: three hundred"),
+                   ["bad.yaml:13: classifier_systems.global.population",
+                    "must be an integer, got 'three hundred'"]),
+    "missing-section": (GOOD.split("schedule:")[0],
+                        ["bad.yaml: <top>: missing required key 'schedule'"]),
+    "impossible-torus": (_bad("topology: tree:2", "topology: torus:2x2"),
+                         ["bad.yaml:15: classifier_systems.global.topology", "2x2",
+                          "3 workers"]),
+    "workers-over-population": (_bad("population: 300", "population: 2"),
+                                ["classifier_systems.global.workers",
+                                 "3 workers for only 2 rules"]),
+    "unknown-host": (_bad("worker_hosts: [a, b, b]", "worker_hosts: [a, b, c]"),
+                     ["classifier_systems.global.worker_hosts[2]", "unknown host 'c'",
+                      "hosts: a, b"]),
+    "duplicate-port": (_bad("  base_port: 18000",
+                            "  base_port: 18000\n  endpoints: {environment: tcp/127.0.0.1:18000}"),
+                       ["zenoh.endpoints.environment", "launcher", "127.0.0.1:18000",
+                        "duplicate port"]),
+    "wrong-architecture": (_bad("architecture: monolithic", "architecture: swich"),
+                           ["architecture", "did you mean 'switch'"]),
+    "phase-typo": (_bad("{name: learn, cycles: 100", "{name: learn, cyles: 100"),
+                   ["schedule[0].cyles", "did you mean 'cycles'"]),
+    "cs-of-other-architecture": (_bad("  global:\n", "  play:\n"),
+                                 ["bad.yaml:12: classifier_systems.play",
+                                  "architecture 'monolithic' has no classifier system 'play'"]),
+    "bad-topology-syntax": (_bad("topology: tree:2", "topology: ring:3"),
+                            ["classifier_systems.global.topology"]),
+    "no-endpoints": (_bad("  base_port: 18000\n", "  low_latency: false\n"),
+                     ["zenoh", "no endpoint for launcher", "base_port"]),
+    "bad-address": (_bad("{address: 10.0.0.2,", "{address: ten.0.0.2,"),
+                    ["hosts.b.address", "must be an IP address"]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(MALFORMED))
+def test_malformed_file_gives_the_intended_message(name: str) -> None:
+    text, fragments = MALFORMED[name]
+    with pytest.raises(ConfigError) as info:
+        parse_fleet(text, "bad.yaml")
+    message = str(info.value)
+    for fragment in fragments:
+        assert fragment in message, (fragment, message)
+
+
+def test_not_yaml_and_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        parse_fleet("run: [unclosed", "x.yaml")
+    with pytest.raises(ConfigError, match="cannot read the fleet file"):
+        load_fleet(tmp_path / "nope.yaml")
+
+
+def test_robot_bridge_is_passed_through() -> None:
+    text = _bad("  kind: world\n  parameters: {arena_width: 80}",
+                "  kind: robot-bridge\n  port: /dev/ttyUSB0")
+    with pytest.raises(ConfigError, match=r"environment\.port: must be an integer"):
+        parse_fleet(text, "bad.yaml")
+    text = _bad("  kind: world\n  parameters: {arena_width: 80}",
+                "  kind: robot-bridge\n  port: 5\n  parameters: {baud: 9600}")
+    f = parse_fleet(text, "rb.yaml")
+    assert f.environment.kind == "robot-bridge" and f.environment.port == 5
+    assert f.environment.parameters == {"baud": 9600} and f.environment.world is None
