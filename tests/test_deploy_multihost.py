@@ -1,0 +1,106 @@
+"""One fleet across two network namespaces as two hosts (deploy/examples/multi-host/).
+
+Host b is a network namespace joined to this one by a veth pair (10.231.0.1/24 here,
+10.231.0.2/24 there); `alecsys host` runs inside it and starts host b's two workers for the
+launcher.  Needs root and a kernel that allows `ip netns add`: skipped, with the reason,
+otherwise.  The namespace, the link and every process go away in the teardown, pass or fail.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from alecsys_net.engine_spec import EngineSpec
+from alecsys_net.experiments.runner import run_one
+from alecsys_net.testing import ProcessGroup
+from deploy.launcher import quick
+from deploy.schema import load_fleet
+from deploy.spawner import leftover_pids
+
+FLEET = Path(__file__).resolve().parents[1] / "deploy" / "examples" / "multi-host" / \
+    "two-hosts.yaml"
+NS = f"alx-b-{os.getpid()}"
+VETH_A, VETH_B = f"vxa{os.getpid() % 100000}", f"vxb{os.getpid() % 100000}"
+
+
+def _ip(*args: str, ns: str | None = None) -> subprocess.CompletedProcess[str]:
+    cmd = ["ip", "netns", "exec", ns, "ip", *args] if ns else ["ip", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=10)
+
+
+def _why_not() -> str | None:
+    if shutil.which("ip") is None:
+        return "the `ip` command (iproute2) is not installed"
+    if os.geteuid() != 0:
+        return "network namespaces need root (ip netns add)"
+    probe = _ip("netns", "add", f"{NS}-probe")
+    if probe.returncode != 0:
+        return f"`ip netns add` is not allowed here: {probe.stderr.strip()}"
+    _ip("netns", "del", f"{NS}-probe")
+    if _ip("-o", "addr").stdout.count("10.231.0.") > 0:
+        return "10.231.0.0/24 is already configured on this machine (another run?)"
+    return None
+
+
+@pytest.fixture
+def two_hosts() -> Iterator[None]:
+    why = _why_not()
+    if why:
+        pytest.skip(why)
+    try:
+        steps = [
+            ("netns", "add", NS),
+            ("link", "add", VETH_A, "type", "veth", "peer", "name", VETH_B),
+            ("link", "set", VETH_B, "netns", NS),
+            ("addr", "add", "10.231.0.1/24", "dev", VETH_A),
+            ("link", "set", VETH_A, "up"),
+        ]
+        for step in steps:
+            done = _ip(*step)
+            assert done.returncode == 0, (step, done.stderr)
+        for step in [("addr", "add", "10.231.0.2/24", "dev", VETH_B),
+                     ("link", "set", VETH_B, "up"), ("link", "set", "lo", "up")]:
+            done = _ip(*step, ns=NS)
+            assert done.returncode == 0, (step, done.stderr)
+        yield
+    finally:
+        _ip("link", "del", VETH_A)
+        _ip("netns", "del", NS)
+
+
+@pytest.mark.usefixtures("two_hosts")
+def test_fleet_across_two_namespaces(process_group: ProcessGroup, tmp_path: Path) -> None:
+    fleet = load_fleet(FLEET)
+    agent_ep = fleet.hosts["b"].agent
+    assert agent_ep is not None
+    agent = process_group.spawn_cmd(["ip", "netns", "exec", NS, sys.executable, "-u", "-m",
+                                     "alecsys_net.cli", "host", "--name", "b", "--listen",
+                                     agent_ep])
+    process_group.wait_for_line(agent, r"host agent b ready", timeout=30)
+    done = subprocess.run([sys.executable, "-m", "alecsys_net.cli", "launch", str(FLEET),
+                           "--quick", "--json", "--out", str(tmp_path)], capture_output=True,
+                          text=True, timeout=120, start_new_session=True)
+    assert done.returncode == 0, done.stderr[-3000:] + process_group.output(agent)
+    doc = json.loads(done.stdout)
+    out = process_group.output(agent)
+    assert "started worker.global.1" in out and "started worker.global.2" in out
+    experiment = quick(fleet.experiment)
+    local = run_one(experiment.configs[0], 0, experiment.seed, EngineSpec("inprocess", 3),
+                    experiment.curve_bin)
+    full = json.loads((tmp_path / "results.json").read_text())
+    assert full["runs"][0]["P"] == local.P
+    assert doc["population_sha256"] == local.population_sha256
+    deadline = time.monotonic() + 10
+    while leftover_pids(fleet.run) and time.monotonic() < deadline:
+        time.sleep(0.1)  # waiting for the processes to disappear from /proc
+    assert leftover_pids(fleet.run) == []
+    assert agent.poll() is None, "the host agent outlives its runs"
