@@ -217,4 +217,5 @@ def replay_steps(path: str | Path) -> Iterator[tuple[tuple[int, int], RobotSenso
             if entry.get("event") == "step":
                 s = entry["sensors"]
                 s["odometry"] = tuple(s["odometry"])
-                yield (tuple(entry["command"]), RobotSensors(**s))  # type: ignore[misc]
+                left, right = entry["command"]
+                yield (int(left), int(right)), RobotSensors(**s)

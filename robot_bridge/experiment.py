@@ -182,7 +182,7 @@ def plots(out: Path, lesion: str, docs: dict[tuple[str, str], dict[str, Any]]) -
     from alecsys_net.plots import _pyplot
 
     plt = _pyplot()
-    written = []
+    written: list[Path] = []
     runs = {t: docs[(lesion, t)] for t in TRAINERS if (lesion, t) in docs}
     if not runs:
         return written
@@ -242,7 +242,7 @@ def summary_table(docs: dict[tuple[str, str], dict[str, Any]]) -> str:
              "| lesion | trainer | runs | intensity (last 100) | std | reached | "
              "cycles to reach | after lamp move | final reward |",
              "|---|---|---|---|---|---|---|---|---|"]
-    order = {name: i for i, name in enumerate(LESIONS)}
+    order: dict[str, int] = {name: i for i, name in enumerate(LESIONS)}
     for (lesion, trainer), doc in sorted(docs.items(),
                                          key=lambda kv: (order.get(kv[0][0], 99), kv[0][1])):
         d = doc["details"]

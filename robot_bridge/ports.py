@@ -7,6 +7,7 @@ Anything with `read(size) -> bytes` (returning early after its timeout), `write(
 
 from __future__ import annotations
 
+import contextlib
 import os
 import select
 import tty
@@ -82,10 +83,8 @@ class PtyPort:
 
     def close(self) -> None:
         for fd in (self.master, self._slave):
-            try:
+            with contextlib.suppress(OSError):
                 os.close(fd)
-            except OSError:
-                pass
 
 
 Fault = Callable[[int, bytes], bytes]

@@ -1,0 +1,120 @@
+"""Bench robot physics, hand-checked per lesion (no noise unless asked)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from robot_bridge.protocol import ODOMETRY_SCALE
+from robot_bridge.robot_model import LampMove, RobotConfig, RobotModel, light_intensity
+
+QUIET = RobotConfig()
+
+
+def _model(cfg: RobotConfig = QUIET, lamp: tuple[float, float] = (200.0, 100.0),
+           heading: float = 0.0) -> RobotModel:
+    m = RobotModel(cfg)
+    m.reset(0)
+    m.place(100.0, 100.0, heading, lamp)
+    return m
+
+
+def test_intensity_law() -> None:
+    assert light_intensity(10) == 255
+    assert light_intensity(110) == 205
+    assert light_intensity(520) == 0
+    assert light_intensity(900) == 0
+
+
+def test_lamp_ahead_forward_one_step() -> None:
+    m = _model()
+    s = m.step(2, 2)  # one step (4 cm) forward: d 100 -> 96
+    assert (s.front_left, s.front_right) == (True, True)
+    assert s.front_intensity == round(255 - (96 - 10) / 2) == 212
+    assert s.rear_intensity == 0
+    assert s.odometry == (ODOMETRY_SCALE, ODOMETRY_SCALE)
+    assert m.truth().x == pytest.approx(104.0)
+
+
+def test_motor_table_normal() -> None:
+    for (left, right), travel in {(0, 0): -4.0, (1, 1): 0.0, (3, 3): 8.0}.items():
+        m = _model()
+        m.step(left, right)
+        assert m.truth().x == pytest.approx(100.0 + travel)
+    m = _model()
+    m.step(0, 2)  # spin left in place: (1 - -1) * 4 / 10 rad
+    assert m.truth().heading == pytest.approx(0.8)
+    assert (m.truth().x, m.truth().y) == pytest.approx((100.0, 100.0))
+
+
+def test_bad_motors_never_go_back() -> None:
+    cfg = replace(QUIET, bad_motors=True)
+    for (left, right), travel in {(0, 0): 0.0, (1, 1): 4.0, (2, 2): 8.0, (3, 3): 16.0}.items():
+        m = _model(cfg)
+        s = m.step(left, right)
+        assert m.truth().x == pytest.approx(100.0 + travel)
+        assert s.odometry[0] == round(travel / 4 * ODOMETRY_SCALE)
+    m = _model(cfg)
+    m.step(0, 2)  # 'spin left' becomes an arc: 0 and 2 steps
+    assert m.truth().heading == pytest.approx(0.8)
+    assert m.truth().x > 100.0
+
+
+def test_eyes_left_right_and_lesions() -> None:
+    left_lamp = (100.0 + 100 * math.cos(math.radians(60)), 100.0 + 100 * math.sin(math.radians(60)))
+    s = _model(lamp=left_lamp).step(1, 1)
+    assert (s.front_left, s.front_right) == (True, False)
+    assert s.front_intensity == round(210 * math.cos(math.radians(60)))
+    inv = _model(replace(QUIET, inverted_eyes=True), lamp=left_lamp).step(1, 1)
+    assert (inv.front_left, inv.front_right) == (False, True)
+    blind = _model(replace(QUIET, blind_eye="left"), lamp=left_lamp).step(1, 1)
+    assert (blind.front_left, blind.front_right) == (False, False)
+    ahead_blind = _model(replace(QUIET, blind_eye="left")).step(1, 1)
+    assert (ahead_blind.front_left, ahead_blind.front_right) == (False, True)
+    behind = _model(lamp=(0.0, 100.0)).step(1, 1)
+    assert not behind.sees_light and behind.front_intensity == 0
+    assert behind.rear_intensity == 210 and behind.rear_left and behind.rear_right
+
+
+def test_far_lamp_is_not_seen() -> None:
+    s = _model(RobotConfig(room=(1000.0, 300.0)), lamp=(560.0, 100.0)).step(1, 1)
+    assert not s.sees_light  # 460 cm: I = 30 < threshold 40
+    assert s.front_intensity == 30
+
+
+def test_lamp_is_solid_and_walls_stop() -> None:
+    m = _model(lamp=(106.0, 100.0))
+    m.step(3, 3)
+    assert m.truth().distance == pytest.approx(10.0)
+    m = _model(lamp=(300.0, 250.0), heading=math.pi)
+    for _ in range(40):
+        m.step(3, 3)
+    assert m.truth().x == 0.0
+
+
+def test_lamp_moves_at_set_cycles() -> None:
+    cfg = replace(QUIET, lamp_moves=(LampMove(2, (50.0, 60.0)), LampMove(3)))
+    m = _model(cfg)
+    m.step(1, 1)
+    assert (m.truth().lamp_x, m.truth().lamp_y) == (200.0, 100.0)
+    m.step(1, 1)
+    assert (m.truth().lamp_x, m.truth().lamp_y) == (50.0, 60.0)
+    m.step(1, 1)
+    assert (m.truth().lamp_x, m.truth().lamp_y) == (360.0, 260.0)  # farthest inset corner
+
+
+def test_seeded_and_deterministic_with_noise() -> None:
+    cfg = replace(QUIET, sensor_sigma=10.0, motor_sigma=0.3)
+    runs = []
+    for _ in range(2):
+        m = RobotModel(cfg)
+        trace = [m.reset(5)] + [m.step(i % 4, (i + 1) % 4) for i in range(50)]
+        runs.append((trace, m.truth()))
+    assert runs[0] == runs[1]
+    other = RobotModel(cfg)
+    assert [other.reset(6)] + [other.step(i % 4, (i + 1) % 4) for i in range(50)] != runs[0][0]
+    start = RobotModel(cfg)
+    start.reset(5)
+    assert start.truth().distance >= cfg.min_start_distance

@@ -1,0 +1,66 @@
+"""Trainers: hand cases of reward-the-intention, reward-the-result and the search rule."""
+
+from __future__ import annotations
+
+from robot_bridge.learner import sensor_message
+from robot_bridge.protocol import RobotSensors
+from robot_bridge.trainers import PUNISHMENT, REWARD, IntentionTrainer, ResultTrainer
+
+
+def _s(fl: bool, fr: bool, front: int = 100, odo: tuple[int, int] = (0, 0)) -> RobotSensors:
+    return RobotSensors(fl, fr, False, False, front, 0, 0, odo, 0)
+
+
+def test_intention_ideal_mapping() -> None:
+    t = IntentionTrainer()
+    ahead, left, right, lost = _s(True, True), _s(True, False), _s(False, True), _s(False, False)
+    after = _s(False, False, 0)  # the intention trainer never looks at the real result
+    assert t.judge(ahead, (2, 2), after) == REWARD
+    assert t.judge(ahead, (3, 3), after) == REWARD
+    assert t.judge(ahead, (1, 1), after) == PUNISHMENT  # standing still
+    assert t.judge(ahead, (0, 0), after) == PUNISHMENT
+    assert t.judge(ahead, (2, 3), after) == PUNISHMENT  # turning away from dead ahead
+    assert t.judge(left, (0, 2), after) == REWARD  # spin towards the light
+    assert t.judge(left, (2, 3), after) == REWARD  # arc towards it
+    assert t.judge(left, (2, 0), after) == PUNISHMENT
+    assert t.judge(left, (3, 3), after) == PUNISHMENT  # straight on: the light slips aside
+    assert t.judge(right, (2, 0), after) == REWARD
+    assert t.judge(right, (0, 2), after) == PUNISHMENT
+    assert t.judge(lost, (2, 0), after) == PUNISHMENT  # lost: a right turn after a left one
+
+
+def test_search_rule_turns_in_one_direction() -> None:
+    t = IntentionTrainer()
+    lost, after = _s(False, False), _s(False, False)
+    assert t.judge(lost, (1, 1), after) == PUNISHMENT  # no turn
+    assert t.judge(lost, (0, 2), after) == REWARD  # a left turn after no turn
+    assert t.judge(lost, (1, 3), after) == REWARD  # left again
+    assert t.judge(lost, (3, 1), after) == PUNISHMENT  # right after left
+    assert t.judge(lost, (3, 1), after) == REWARD  # right twice
+
+
+def test_result_judges_the_real_change() -> None:
+    t = ResultTrainer()
+    before = _s(True, False, 120)
+    assert t.judge(before, (1, 1), _s(False, False, 121)) == REWARD
+    assert t.judge(before, (3, 3), _s(True, True, 120)) == PUNISHMENT
+    assert t.judge(before, (3, 3), _s(True, True, 90)) == PUNISHMENT
+    assert t.judge(_s(True, True, 255), (1, 1), _s(True, True, 255)) == REWARD  # ceiling
+    # inverted eyes do not matter: only the central eye's reading does
+    assert t.judge(_s(False, True, 50), (0, 2), _s(False, True, 60)) == REWARD
+
+
+def test_result_search_uses_odometry() -> None:
+    t = ResultTrainer()
+    dark = _s(True, True, 5)  # the directional eyes say 'ahead', the central eye sees nothing
+    assert t.judge(dark, (0, 2), _s(False, False, 5, (-16, 16))) == REWARD
+    assert t.judge(dark, (0, 2), _s(False, False, 5, (0, 32))) == REWARD  # real arc, left
+    assert t.judge(dark, (1, 3), _s(False, False, 5, (32, 0))) == PUNISHMENT  # really right
+    assert t.judge(dark, (1, 1), _s(False, False, 5, (2, 3))) == PUNISHMENT  # no real turn
+
+
+def test_sensor_message_format() -> None:
+    assert sensor_message(_s(False, False)) == 0b000000
+    assert sensor_message(_s(True, False)) == 0b001000
+    assert sensor_message(_s(False, True)) == 0b000100
+    assert sensor_message(_s(True, True)) == 0b001100
