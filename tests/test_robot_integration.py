@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -31,11 +30,18 @@ def test_learning_run_through_bench_robot_process(process_group: ProcessGroup,
     assert sum('"event": "step"' in line for line in lines) == 150
 
 
-def test_cli_json(tmp_path: Path) -> None:
-    out = subprocess.run([sys.executable, "-m", "alecsys_net.cli", "experiment", "robot",
-                          "--lesion", "inverted-eyes", "--trainer", "intention", "--runs", "2",
-                          "--scale", "0.3", "--out", str(tmp_path), "--json"],
-                         capture_output=True, text=True, check=True)
+def test_cli_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`alecsys experiment robot ... --json` (the experiment command's own parser, so that
+    other commands' state does not matter here)."""
+    from alecsys_net.commands import experiment
+
+    parser = argparse.ArgumentParser(prog="alecsys")
+    experiment.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["experiment", "robot", "--lesion", "inverted-eyes", "--trainer",
+                              "intention", "--runs", "2", "--scale", "0.3", "--out",
+                              str(tmp_path), "--json"])
+    assert args.handler(args) == 0
+    out = capsys.readouterr()
     doc = json.loads(out.stdout)
     assert list(doc) == ["lesion", "trainer", "runs", "final_intensity_mean",
                          "final_intensity_std", "reached_fraction"]
