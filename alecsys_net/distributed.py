@@ -13,7 +13,10 @@ in the next cycle's broadcast, so every worker sees them and the position holder
 child; the paper's variant (parent holders send copies to the offspring holders) is not done.
 
 Failure: a worker whose liveliness token vanishes (or whose process exits) makes the next call
-raise `WorkerLost` after the other workers were stopped; nothing is left running.
+raise `WorkerLost` after the other workers were stopped; nothing is left running.  With
+``recoverable=True`` the fleet stays up instead, and alecsys_net/recovery.py replaces the lost
+worker (`replace_worker`), rolls the others back (`rollback`) and re-runs from the last
+checkpoint (`checkpoint`).
 """
 
 from __future__ import annotations
@@ -44,12 +47,15 @@ from alecsys_net.topology import Topology
 from alecsys_net.transport import TransportError
 from alecsys_net.wire import (
     UP_TYPES,
+    AckMsg,
+    CheckpointMsg,
     ErrorMsg,
     GatherMsg,
     NominationsMsg,
     PopulationMsg,
     ProbeMsg,
     ProbeReplyMsg,
+    RollbackMsg,
     StopMsg,
     UpAnswer,
     UpMsg,
@@ -77,6 +83,13 @@ class FleetError(AlecsysError):
 
 class WorkerLost(FleetError):
     """A worker process died (liveliness token gone or process exited) during the run."""
+
+    def __init__(self, text: str, worker: int = -1, detected: float = 0.0) -> None:
+        super().__init__(text)
+        self.worker = worker
+        """Index of the lost worker."""
+        self.detected = detected
+        """time.monotonic() when the coordinator noticed."""
 
 
 @dataclass(slots=True)
@@ -112,7 +125,8 @@ class DistributedBackend:
     def __init__(self, params: ICSParams, seed: int, *, name: str = "cs", workers: int = 1,
                  topology: str = "tree:2", run: str | None = None, low_latency: bool = False,
                  startup_timeout: float = 60.0, reply_timeout: float = 120.0,
-                 endpoints: list[str] | None = None, spawn: bool = True) -> None:
+                 endpoints: list[str] | None = None, spawn: bool = True,
+                 recoverable: bool = False, slices: list[str] | None = None) -> None:
         if not 1 <= workers <= params.population:
             raise ConfigError(f"{name}: workers must be in [1, {params.population}], "
                               f"got {workers}")
@@ -129,6 +143,11 @@ class DistributedBackend:
         """Workers' endpoints; with ``spawn=False`` the workers are started by someone else
         (the fleet launcher, possibly on other hosts) and listen on these."""
         self.procs: list[subprocess.Popen[bytes]] = []
+        self.recoverable = recoverable
+        """Keep the fleet up when a worker is lost (the caller recovers); else close it."""
+        self._low_latency = low_latency
+        if slices is not None and len(slices) != workers:
+            raise ConfigError(f"{name}: {len(slices)} slice files for {workers} workers")
         self.timing = FleetTiming()
         self.bad_payloads = 0
         """Bad payloads dropped by the workers (as of the last answer) and the coordinator."""
@@ -143,32 +162,127 @@ class DistributedBackend:
             self._up = self.transport.subscribe(keys.up(0))
             self._pop = self.transport.subscribe(keys.population_all, capacity=1 << 16)
             self._alive = self.transport.watch_liveliness(keys.alive_all)
+            self._acks = self.transport.subscribe(keys.ack_all)
             self.transport.declare_liveliness(keys.coordinator)
             if spawn:
-                self._spawn(low_latency)
+                self._spawn(slices)
             self._wait_started(startup_timeout)
         except BaseException:
             self.close()
             raise
 
     # -- start-up --------------------------------------------------------------------------
-    def _spawn(self, low_latency: bool) -> None:
+    def _spawn(self, slices: list[str] | None) -> None:
         """Subprocesses (never fork after a session is open), each in its own session so that
         a terminal's Ctrl-C reaches only the coordinator, which stops them cleanly."""
-        params_json = json.dumps(dataclasses.asdict(self.params))
+        for i in range(self.topology.workers):
+            self.procs.append(self._start_worker(i, None if slices is None else slices[i]))
+
+    def _start_worker(self, i: int, slice_path: str | None) -> subprocess.Popen[bytes]:
         top = self.topology
-        for i in range(top.workers):
-            lower = [self.endpoints[j] for j in top.neighbours[i] if j < i]
-            cmd = [sys.executable, "-m", "alecsys_net.cli", "worker", "--run", self.keys.run,
-                   "--cs", self.name, "--index", str(i), "--workers", str(top.workers),
-                   "--topology", top.spec, "--listen", self.endpoints[i],
-                   "--seed", str(self.seed), "--params-json", params_json]
-            if lower:
-                cmd += ["--connect", *lower]
-            if low_latency:
-                cmd.append("--low-latency")
-            self.procs.append(subprocess.Popen(cmd, stdin=subprocess.DEVNULL,
-                                               start_new_session=True))
+        lower = [self.endpoints[j] for j in top.neighbours[i] if j < i]
+        cmd = [sys.executable, "-m", "alecsys_net.cli", "worker", "--run", self.keys.run,
+               "--cs", self.name, "--index", str(i), "--workers", str(top.workers),
+               "--topology", top.spec, "--listen", self.endpoints[i],
+               "--seed", str(self.seed), "--params-json",
+               json.dumps(dataclasses.asdict(self.params))]
+        if lower:
+            cmd += ["--connect", *lower]
+        if self._low_latency:
+            cmd.append("--low-latency")
+        if slice_path is not None:
+            cmd += ["--slice", slice_path]
+        return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, start_new_session=True)
+
+    # -- recovery --------------------------------------------------------------------------
+    def replace_worker(self, i: int, slice_path: str, timeout: float = 60.0) -> None:
+        """Start a replacement for lost worker ``i`` on the same endpoint (its neighbours
+        reconnect), loading its checkpointed slice from ``slice_path``; wait for its token."""
+        old = self.procs[i]
+        _reap([old], 2.0, signal.SIGKILL)
+        key = self.keys.alive(i)
+        gone = time.monotonic() + 5.0  # the old token's drop must not be taken for a new loss
+        while key in self._alive.alive() and time.monotonic() < gone:
+            self._alive.recv(timeout=POLL)
+        self.procs[i] = new = self._start_worker(i, slice_path)
+        deadline = time.monotonic() + timeout
+        while key not in self._alive.alive():
+            if new.poll() is not None:
+                raise FleetError(f"cs {self.name!r}: replacement worker {i} exited with code "
+                                 f"{new.returncode}")
+            if time.monotonic() > deadline:
+                raise FleetError(f"cs {self.name!r}: replacement worker {i} not alive after "
+                                 f"{timeout:g} s")
+            self._alive.recv(timeout=POLL)
+
+    def rollback(self, cycle: int, timeout: float = 30.0) -> None:
+        """Every worker restores its slice of checkpoint ``cycle`` (a control message,
+        repeated until all acknowledged: restoring twice is harmless), then a probe proves
+        the reduction tree works again."""
+        seq = self._next_seq()
+        payload = encode(RollbackMsg(seq, cycle))
+        want = set(range(self.topology.workers))
+        deadline = time.monotonic() + timeout
+        resend = 0.0
+        while want:
+            now = time.monotonic()
+            if now > deadline:
+                raise FleetError(f"cs {self.name!r}: workers {sorted(want)} did not "
+                                 f"acknowledge the rollback in {timeout:g} s")
+            if now >= resend:
+                self.transport.publish(self.keys.control, payload)
+                resend = now + 1.0
+            s = self._acks.recv(timeout=POLL)
+            if s is None:
+                self._check_processes()
+                continue
+            try:
+                ack = decode(s.payload, AckMsg)
+            except DecodeError:
+                self._own_bad += 1
+                continue
+            if ack.seq != seq:
+                continue
+            if ack.error:
+                raise FleetError(f"cs {self.name!r}: rollback refused: {ack.error}")
+            want.discard(ack.worker)
+        self._wait_started(timeout)
+
+    def checkpoint(self, cycle: int) -> list[Population]:
+        """Every worker keeps a copy of its slice as checkpoint ``cycle`` and sends it here;
+        the slices in worker order.  Call at a cycle boundary, after ``cs.snapshot()``."""
+        seq = self._next_seq()
+        self._publish_down(encode(CheckpointMsg(seq, cycle, GATHER_CHUNK_ROWS)))
+        got = self._collect(seq, 60.0)
+        if got is None:
+            self.close()
+            raise FleetError(f"cs {self.name!r}: checkpoint {cycle} incomplete")
+        return [population_from_wire([m for (w, _), m in got.items() if w == i])
+                for i in range(self.topology.workers)]
+
+    def _collect(self, seq: int, timeout: float) -> dict[tuple[int, int], PopulationMsg] | None:
+        """Every worker's PopulationMsg chunks for down message ``seq``; None on timeout."""
+        workers = self.topology.workers
+        got: dict[tuple[int, int], PopulationMsg] = {}
+        parts_of: dict[int, int] = {}
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            s = self._pop.recv(timeout=POLL)
+            if s is None:
+                self._check_processes()
+                continue
+            try:
+                msg = decode(s.payload, PopulationMsg)
+            except DecodeError:
+                self._own_bad += 1
+                continue
+            if msg.seq != seq or not 0 <= msg.worker < workers:
+                continue
+            got[(msg.worker, msg.part)] = msg
+            parts_of[msg.worker] = msg.parts
+            if len(parts_of) == workers and len(got) == sum(parts_of.values()):
+                return got
+        return None
 
     def _wait_started(self, timeout: float) -> None:
         """All tokens alive (liveliness events, no sleeps), then a probe that every worker
@@ -218,8 +332,10 @@ class DistributedBackend:
                 proc.wait(timeout=0.2)
             code = proc.poll()
             how = "" if code is None else f" (exit code {code})"
-            self.close()
-            raise WorkerLost(f"worker {lost} of cs {self.name!r} is gone{how}")
+            if not self.recoverable:
+                self.close()
+            raise WorkerLost(f"worker {lost} of cs {self.name!r} is gone{how}", lost,
+                             time.monotonic())
 
     def _await(self, want: type[A], seq: int, timeout: float | None = None,
                any_seq_from: int | None = None) -> A | None:
@@ -286,29 +402,12 @@ class DistributedBackend:
     def population(self) -> Population:
         """Every worker sends its slice straight here; asked again if a chunk went missing
         (the gather changes nothing, so repeating it is harmless)."""
-        workers = self.topology.workers
         for _attempt in range(3):
             seq = self._next_seq()
             self._publish_down(encode(GatherMsg(seq, GATHER_CHUNK_ROWS)))
-            got: dict[tuple[int, int], PopulationMsg] = {}
-            parts_of: dict[int, int] = {}
-            deadline = time.monotonic() + 30.0
-            while time.monotonic() < deadline:
-                s = self._pop.recv(timeout=POLL)
-                if s is None:
-                    self._check_processes()
-                    continue
-                try:
-                    msg = decode(s.payload, PopulationMsg)
-                except DecodeError:
-                    self._own_bad += 1
-                    continue
-                if msg.seq != seq or not 0 <= msg.worker < workers:
-                    continue
-                got[(msg.worker, msg.part)] = msg
-                parts_of[msg.worker] = msg.parts
-                if len(parts_of) == workers and len(got) == sum(parts_of.values()):
-                    return population_from_wire(list(got.values())).sorted_by_gid()
+            got = self._collect(seq, 30.0)
+            if got is not None:
+                return population_from_wire(list(got.values())).sorted_by_gid()
         self.close()
         raise FleetError(f"cs {self.name!r}: population gather incomplete")
 

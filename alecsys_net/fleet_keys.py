@@ -42,9 +42,17 @@ class FleetKeys:
     def population_all(self) -> str:
         return f"{self.prefix}/population/*"
 
+    def ack(self, worker: int) -> str:
+        """Rollback acknowledgements of ``worker``, straight to the coordinator."""
+        return f"{self.prefix}/ack/{worker}"
+
+    @property
+    def ack_all(self) -> str:
+        return f"{self.prefix}/ack/*"
+
     @property
     def control(self) -> str:
-        """Coordinator -> every worker (stop)."""
+        """Coordinator -> every worker (stop, rollback)."""
         return f"{self.prefix}/ctl"
 
     def alive(self, worker: int) -> str:

@@ -101,8 +101,19 @@ class ProbeMsg:
     seq: int
 
 
-DownMsg = CycleMsg | NominateMsg | GatherMsg | ProbeMsg
-DOWN_TYPES = (CycleMsg, NominateMsg, GatherMsg, ProbeMsg)
+@message("alecsys.cf.checkpoint", version=WIRE_VERSION)
+@dataclass(frozen=True, slots=True)
+class CheckpointMsg:
+    """At a cycle boundary (after a flush): keep a copy of your slice as the checkpoint of
+    ``cycle`` and send it straight to the coordinator (PopulationMsg chunks, like a gather)."""
+
+    seq: int
+    cycle: int
+    chunk_rows: int
+
+
+DownMsg = CycleMsg | NominateMsg | GatherMsg | ProbeMsg | CheckpointMsg
+DOWN_TYPES = (CycleMsg, NominateMsg, GatherMsg, ProbeMsg, CheckpointMsg)
 
 
 # --- up: leaves -> ... -> root -> coordinator ----------------------------------------------
@@ -203,6 +214,34 @@ class StopMsg:
     """Sent by the coordinator on the control key: every worker closes and exits."""
 
     reason: str
+
+
+@message("alecsys.cf.rollback", version=WIRE_VERSION)
+@dataclass(frozen=True, slots=True)
+class RollbackMsg:
+    """Sent on the control key after a lost worker was replaced: abandon whatever down message
+    is in progress, restore the slice checkpointed at ``cycle`` and ignore every down message
+    with a sequence number up to ``seq`` (stale ones still in flight); answer with an AckMsg."""
+
+    seq: int
+    cycle: int
+
+
+@message("alecsys.cf.ack", version=WIRE_VERSION)
+@dataclass(frozen=True, slots=True)
+class AckMsg:
+    """A worker's answer to a RollbackMsg, straight to the coordinator; ``error`` is empty
+    when the slice was restored."""
+
+    seq: int
+    worker: int
+    cycle: int
+    size: int
+    error: str
+
+
+ControlMsg = StopMsg | RollbackMsg
+CONTROL_TYPES = (StopMsg, RollbackMsg)
 
 
 # --- conversions ----------------------------------------------------------------------------

@@ -24,6 +24,9 @@ def register(subparsers: Any) -> None:
                    help="Zenoh low-latency transport (every session of the run must agree)")
     p.add_argument("--startup-timeout", type=float, default=60.0,
                    help="seconds to wait for the coordinator")
+    p.add_argument("--slice", metavar="PATH",
+                   help="start from this population file (a checkpointed slice, for a "
+                        "replacement worker) instead of the seed's random slice")
     p.set_defaults(handler=run)
 
 
@@ -48,8 +51,16 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--index must be in [0, {args.workers}), got {args.index}")
     if args.workers > params.population:
         raise ConfigError(f"{args.workers} workers for only {params.population} rules")
+    initial = None
+    if args.slice:
+        from alecsys_net.persist import load_population
+
+        initial = load_population(args.slice)
+        if initial.k != params.k:
+            raise ConfigError(f"--slice {args.slice}: rules of k={initial.k}, params say "
+                              f"k={params.k}")
     config = WorkerConfig(args.run, args.cs, args.index, topology, params, args.seed,
-                          args.startup_timeout)
+                          args.startup_timeout, initial)
     from alecsys_net.zenoh_transport import ZenohTransport
 
     zcfg = fleet_zenoh_config(tuple(args.listen), tuple(args.connect), args.low_latency)

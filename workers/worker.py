@@ -10,6 +10,12 @@ Robustness: every payload is validated; a bad one is counted, logged to stderr (
 and dropped, never fatal.  The worker exits cleanly (sessions closed) on SIGTERM/SIGINT, on a
 StopMsg from the coordinator, or when the coordinator's liveliness token vanishes, so that a
 dead coordinator leaves no orphans.
+
+Recovery (alecsys_net/recovery.py): a CheckpointMsg makes the worker keep a copy of its slice
+in memory and send it to the coordinator; a RollbackMsg on the control key restores that copy
+(abandoning any half-done down message) and raises the floor below which down messages are
+stale.  A replacement worker starts from a slice file (``initial_slice``), which is then also
+its checkpoint.
 """
 
 from __future__ import annotations
@@ -29,12 +35,16 @@ from alecsys_net.fleet_keys import FleetKeys
 from alecsys_net.genetic import merge_nominations
 from alecsys_net.inprocess import partition_gids
 from alecsys_net.params import ICSParams
-from alecsys_net.population import random_population
+from alecsys_net.population import Population, random_population
 from alecsys_net.topology import Topology
 from alecsys_net.transport import Subscription, Transport, TransportClosed
 from alecsys_net.wire import (
+    CONTROL_TYPES,
     DOWN_TYPES,
     UP_TYPES,
+    AckMsg,
+    CheckpointMsg,
+    ControlMsg,
     CycleMsg,
     DownMsg,
     ErrorMsg,
@@ -43,7 +53,7 @@ from alecsys_net.wire import (
     NominationsMsg,
     ProbeMsg,
     ProbeReplyMsg,
-    StopMsg,
+    RollbackMsg,
     UpAnswer,
     UpMsg,
     cycle_from_wire,
@@ -83,6 +93,8 @@ class WorkerConfig:
     params: ICSParams
     seed: int
     startup_timeout: float = 60.0
+    initial_slice: Population | None = None
+    """Start from this slice (a replacement after a lost worker) instead of the random one."""
 
 
 class Worker:
@@ -97,9 +109,17 @@ class Worker:
         self.log = log or sys.stderr
         self.index = config.index
         self.children = config.topology.children[config.index]
-        gids = partition_gids(config.params.population, config.topology.workers)[config.index]
-        self.slice = CFSlice(config.params, config.seed,
-                             random_population(config.params, config.seed, gids))
+        if config.initial_slice is None:
+            gids = partition_gids(config.params.population,
+                                  config.topology.workers)[config.index]
+            pop = random_population(config.params, config.seed, gids)
+            self._ckpt: tuple[int | None, Population] | None = None
+        else:
+            pop = config.initial_slice
+            self._ckpt = (None, _copy(pop))
+        self.slice = CFSlice(config.params, config.seed, pop)
+        self._floor = 0
+        """Down messages with a seq up to this are stale (sent before the last rollback)."""
         self.bad_payloads = 0
         self.stale = 0
         self._seen_coordinator = False
@@ -121,10 +141,13 @@ class Worker:
             raise _Stop("signal")
         while (s := self._ctl.try_recv()) is not None:
             try:
-                msg = decode(s.payload, StopMsg)
+                msg: ControlMsg = decode(s.payload, CONTROL_TYPES)
             except DecodeError as err:
                 self._bad(s.key, err)
                 continue
+            if isinstance(msg, RollbackMsg):
+                self._rollback(msg)
+                raise _Abandon(f"rolled back to cycle {msg.cycle}")
             raise _Stop(f"stop from the coordinator: {msg.reason}")
         while (ev := self._coord.recv(timeout=0)) is not None:
             if ev[1]:
@@ -183,13 +206,19 @@ class Worker:
         child_down_keys = [keys.down(c) for c in self.children]
         try:
             while True:
-                payload = self._recv(down)
+                try:
+                    payload = self._recv(down)
+                except _Abandon:
+                    continue
                 for key in child_down_keys:  # forward first: the subtree starts at once
                     t.publish(key, payload)
                 try:
                     msg: DownMsg = decode(payload, DOWN_TYPES)
                 except DecodeError as err:  # the children drop it too, and count it
                     self._bad(keys.down(self.index), err)
+                    continue
+                if msg.seq <= self._floor:
+                    self.stale += 1
                     continue
                 try:
                     self._handle(msg)
@@ -220,6 +249,8 @@ class Worker:
             self._nominate(msg)
         elif isinstance(msg, GatherMsg):
             self._gather(msg)
+        elif isinstance(msg, CheckpointMsg):
+            self._checkpoint(msg)
         else:
             self._probe(msg)
 
@@ -273,6 +304,29 @@ class Worker:
         for part in population_to_wire(msg.seq, self.index, self.slice.pop, chunk):
             self.t.publish(key, encode(part))
 
+    def _checkpoint(self, msg: CheckpointMsg) -> None:
+        """Keep a copy of the slice (a rollback restores it) and send it to the coordinator,
+        which writes it where a replacement on another host can load it."""
+        self._ckpt = (msg.cycle, _copy(self.slice.pop))
+        self._gather(GatherMsg(msg.seq, msg.chunk_rows))
+
+    def _rollback(self, msg: RollbackMsg) -> None:
+        """Restore the checkpointed slice; acknowledged straight to the coordinator (an
+        error names what is missing, and the coordinator gives up the run)."""
+        self._floor = max(self._floor, msg.seq)
+        error = ""
+        if self._ckpt is None:
+            error = f"worker {self.index}: no checkpoint to roll back to"
+        elif self._ckpt[0] is not None and self._ckpt[0] != msg.cycle:
+            error = (f"worker {self.index}: checkpoint is of cycle {self._ckpt[0]}, "
+                     f"rollback asks for cycle {msg.cycle}")
+        else:
+            self.slice = CFSlice(self.cfg.params, self.cfg.seed, _copy(self._ckpt[1]))
+        if error:
+            self._say(error)
+        self.t.publish(self.keys.ack(self.index),
+                       encode(AckMsg(msg.seq, self.index, msg.cycle, len(self.slice.pop), error)))
+
     def _probe(self, msg: ProbeMsg) -> None:
         deadline = time.monotonic() + PROBE_WAIT
         count = 1
@@ -281,6 +335,11 @@ class Worker:
             assert isinstance(answer, ProbeReplyMsg)
             count += answer.workers
         self.t.publish(self._up_key, encode(ProbeReplyMsg(msg.seq, count)))
+
+
+def _copy(pop: Population) -> Population:
+    """A deep copy: the live slice mutates its arrays in place."""
+    return pop.take(slice(None))
 
 
 def install_signal_handlers(stop: threading.Event) -> None:

@@ -29,7 +29,18 @@ def register(subparsers: Any) -> None:
     p.add_argument("--save", metavar="FILE", help="write the final population (msgpack)")
     p.add_argument("--dump", metavar="TXT", help="write the final rules, strongest first")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--checkpoint-every", type=int, default=None, metavar="C",
+                   help="with --workers: coordinated checkpoints every C cycles; a lost "
+                        "worker is replaced and the run rolls back and goes on, exactly")
+    p.add_argument("--checkpoint-dir", metavar="DIR",
+                   help="where checkpoints go (default: a temporary folder); "
+                        "`alecsys resume DIR` finishes the run if this process dies")
+    p.add_argument("--kill-worker", metavar="CYCLE:INDEX", default=None,
+                   help="fault injection for tests: SIGKILL worker INDEX before CYCLE")
     p.set_defaults(handler=run)
+    from alecsys_net.commands import resume
+
+    resume.register(subparsers)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,6 +59,12 @@ def run(args: argparse.Namespace) -> int:
         if not 1 <= args.workers <= params.population:
             raise CliError(f"--workers must be in [1, {params.population}], got {args.workers}")
         spec = EngineSpec("zenoh", args.workers, args.topology)
+    if args.checkpoint_every is not None:
+        from alecsys_net.commands.resume import run_recovering
+
+        return run_recovering(args, params)
+    if args.kill_worker is not None or args.checkpoint_dir is not None:
+        raise CliError("--kill-worker and --checkpoint-dir need --checkpoint-every")
     cs = spec.build(params, args.seed, name="mux")
     try:
         return _run(args, cs, trainer_for(args))
