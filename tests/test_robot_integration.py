@@ -42,7 +42,7 @@ def test_cli_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
                               str(tmp_path), "--json"])
     assert args.handler(args) == 0
     out = capsys.readouterr()
-    doc = json.loads(out.stdout)
+    doc = json.loads(out.out)
     assert list(doc) == ["lesion", "trainer", "runs", "final_intensity_mean",
                          "final_intensity_std", "reached_fraction"]
     assert doc["lesion"] == "inverted-eyes" and doc["runs"] == 2
