@@ -1,0 +1,129 @@
+"""Exact recovery over real processes: a SIGKILLed worker is replaced and the run ends as an
+undisturbed one; a SIGKILLed `alecsys mux` is finished by `alecsys resume DIR`.  Every process
+started here is stopped (ProcessGroup; the workers exit when their coordinator vanishes)."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from alecsys_net.errors import PopulationFileError
+from alecsys_net.inprocess import in_process_cs
+from alecsys_net.multiplexer import MuxTrainer, mux_params, run_mux
+from alecsys_net.recovery import CheckpointStore, decode_checkpoint_doc
+from alecsys_net.testing import ProcessGroup
+
+pytestmark = pytest.mark.zenoh
+
+SEED = 3
+CYCLES = 2000
+
+
+def undisturbed(seed: int, cycles: int, workers: int) -> tuple[str, float]:
+    """The reference: the in-process engine with as many partitions (equal bit for bit to an
+    undisturbed distributed run, DESIGN.md section 3)."""
+    cs = in_process_cs(mux_params(2), seed, partitions=workers)
+    correct = run_mux(cs, MuxTrainer(2), seed, cycles)
+    return cs.population().sha256(), float(correct[-1000:].mean())
+
+
+def children_of(pid: int) -> list[int]:
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def mux_cmd(*extra: str) -> list[str]:
+    return [sys.executable, "-m", "alecsys_net.cli", "mux", "--workers", "4", "--cycles",
+            str(CYCLES), "--seed", str(SEED), "--json", *extra]
+
+
+def last_json(text: str) -> dict[str, object]:
+    lines = [ln for ln in text.splitlines() if ln.startswith("{")]
+    assert lines, text
+    doc: dict[str, object] = json.loads(lines[-1])
+    return doc
+
+
+def test_killed_worker_is_replaced_and_the_run_is_exact(tmp_path: Path) -> None:
+    sha, correct = undisturbed(SEED, CYCLES, 4)
+    with ProcessGroup() as group:
+        proc = group.spawn_cmd(mux_cmd("--checkpoint-every", "400", "--checkpoint-dir",
+                                       str(tmp_path), "--kill-worker", "1300:1"))
+        assert proc.wait(timeout=120) == 0, group.output(proc)
+        result = last_json(group.output(proc))
+    assert result["population_sha256"] == sha
+    assert result["correct_last_1000"] == correct
+    recoveries = result["recoveries"]
+    assert isinstance(recoveries, list) and len(recoveries) == 1
+    r = recoveries[0]
+    assert r["worker"] == 1 and r["rolled_back_to"] == 1200 and r["rerun_cycles"] == 100
+    print(f"detect {r['detect_s']} s, recover {r['recover_s']} s")
+    assert 0 < r["detect_s"] < 5 and 0 < r["recover_s"] < 30
+
+
+def test_killed_driver_is_resumed_from_its_folder(tmp_path: Path) -> None:
+    sha, correct = undisturbed(SEED, CYCLES, 4)
+    store = CheckpointStore(tmp_path)
+    with ProcessGroup() as group:
+        proc = group.spawn_cmd(mux_cmd("--checkpoint-every", "400", "--checkpoint-dir",
+                                       str(tmp_path)))
+        deadline = time.monotonic() + 90
+        while True:
+            assert proc.poll() is None, group.output(proc)
+            assert time.monotonic() < deadline, "no checkpoint of cycle >= 800 in time"
+            try:
+                if store.latest().cycle >= 800:
+                    break
+            except PopulationFileError:
+                pass
+            time.sleep(0.05)
+        workers = children_of(proc.pid)
+        assert len(workers) == 4
+        group.kill(proc)  # SIGKILL the driving process (its workers are in other sessions)
+        deadline = time.monotonic() + 15
+        while any(alive(w) for w in workers):  # they see the coordinator's token vanish
+            assert time.monotonic() < deadline, "orphan workers"
+            time.sleep(0.1)
+        resumed = group.spawn_cmd([sys.executable, "-m", "alecsys_net.cli", "resume",
+                                   str(tmp_path), "--json"])
+        assert resumed.wait(timeout=120) == 0, group.output(resumed)
+        result = last_json(group.output(resumed))
+    assert isinstance(result["resumed_from"], int) and result["resumed_from"] >= 800
+    assert result["population_sha256"] == sha
+    assert result["correct_last_1000"] == correct
+
+
+def test_checkpoint_document_errors_name_the_problem(tmp_path: Path) -> None:
+    with pytest.raises(PopulationFileError, match="truncated or corrupt"):
+        decode_checkpoint_doc(b"\xc1", "x")
+    with pytest.raises(PopulationFileError, match="format marker"):
+        decode_checkpoint_doc(b"\x80", "x")
+    import msgpack
+
+    doc = msgpack.packb({"format": "alecsys-recovery-checkpoint", "version": 99})
+    with pytest.raises(PopulationFileError, match="unsupported checkpoint version 99"):
+        decode_checkpoint_doc(doc, "x")
+    with pytest.raises(PopulationFileError, match="no checkpoint"):
+        CheckpointStore(tmp_path).latest()
+    assert not os.listdir(tmp_path)
