@@ -9,9 +9,11 @@ vanishes, on SIGTERM/SIGINT, or on a stop request.
 
 from __future__ import annotations
 
+import signal
 import sys
 import threading
 from dataclasses import dataclass
+from types import FrameType
 
 from alecsys_net.classifier_system import ClassifierSystem
 from alecsys_net.codec import DecodeError, decode, encode
@@ -89,18 +91,24 @@ class CoordinatorService:
         return encode(AckReply(req.seq))
 
 
+def _exit_now(signum: int, frame: FrameType | None) -> None:
+    raise SystemExit(128 + signum)
+
+
 def run_coordinator(cfg: CoordinatorConfig) -> int:
     from alecsys_net.fleet_session import fleet_zenoh_config
     from alecsys_net.zenoh_transport import ZenohTransport
 
     stop = threading.Event()
-    stop_on_signals(stop)
+    signal.signal(signal.SIGTERM, _exit_now)  # during start-up: the backend cleans up
+    signal.signal(signal.SIGINT, _exit_now)
     backend = DistributedBackend(cfg.params, cfg.seed, name=cfg.cs,
                                  workers=len(cfg.workers_at), topology=cfg.topology,
                                  run=cfg.run, low_latency=cfg.low_latency,
                                  startup_timeout=cfg.startup_timeout,
                                  endpoints=list(cfg.workers_at), spawn=False)
     why = "?"
+    stop_on_signals(stop)
     try:
         cs = ClassifierSystem(cfg.params, cfg.seed, backend)
         service = CoordinatorService(cs, stop)

@@ -1,9 +1,10 @@
 """Starting and stopping a run's processes on one host: here (`LocalSpawner`) or through the
 host agent of a remote machine (`RemoteSpawner`), with one interface.
 
-Children are `alecsys ...` subprocesses (never a fork after a Zenoh session is open), each in
-its own process session, so a terminal's Ctrl-C reaches only the launcher, which stops them;
-their output goes to a log file whose tail explains a failed start.
+Children are `alecsys ...` subprocesses (never a fork after a Zenoh session is open; through
+`deploy.child`, so they die with their starter), each in its own process session, so a
+terminal's Ctrl-C reaches only the launcher, which stops them; their output goes to a log
+file whose tail explains a failed start.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from alecsys_net.codec import decode, encode
 from alecsys_net.errors import AlecsysError
 from alecsys_net.transport import Transport
 from deploy import keys
+from deploy.child import PARENT_ENV
 from deploy.messages import (
     HostErrorReply,
     SpawnReply,
@@ -61,8 +63,9 @@ class LocalSpawner:
         log = self.log_dir / f"{role}.log"
         with log.open("wb") as out:
             self.procs[role] = subprocess.Popen(
-                [sys.executable, "-m", "alecsys_net.cli", *argv], stdin=subprocess.DEVNULL,
-                stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+                [sys.executable, "-m", "deploy.child", *argv], stdin=subprocess.DEVNULL,
+                stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
+                env={**os.environ, PARENT_ENV: str(os.getpid())})
         self.logs[role] = log
 
     def exited(self) -> list[tuple[str, int, str]]:

@@ -102,3 +102,18 @@ def test_sigint_stops_everything(process_group: ProcessGroup, tmp_path: Path) ->
     assert proc.wait(timeout=30) == 130, process_group.output(proc)
     assert "interrupted" in process_group.output(proc)
     _no_orphans(fleet.run, within=2.0)
+
+
+def test_killed_launcher_leaves_no_orphans(process_group: ProcessGroup, tmp_path: Path) -> None:
+    """SIGKILL gives the launcher no chance to clean up: its liveliness token vanishes, the
+    environment and the coordinators exit, and the coordinators' workers with them."""
+    path = EXAMPLES / "paper-monolithic.yaml"
+    fleet = load_fleet(path)
+    proc = process_group.spawn("alecsys_net.cli", "launch", str(path), "--out", str(tmp_path))
+    process_group.wait_for_line(proc, r"started \d+ processes", timeout=30)
+    deadline = time.monotonic() + 30
+    while len(leftover_pids(fleet.run)) < 5 and time.monotonic() < deadline:
+        time.sleep(0.05)  # waiting for the children to appear in /proc
+    proc.kill()
+    proc.wait(timeout=5)
+    _no_orphans(fleet.run, within=15.0)
