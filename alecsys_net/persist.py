@@ -15,7 +15,7 @@ import numpy as np
 
 from alecsys_net.cfslice import CFSlice
 from alecsys_net.classifier_system import ClassifierSystem, CoordinatorState
-from alecsys_net.errors import PopulationFileError
+from alecsys_net.errors import ConfigError, PopulationFileError
 from alecsys_net.inprocess import InProcessBackend
 from alecsys_net.notation import Rule, rule_to_str
 from alecsys_net.params import ICSParams
@@ -42,7 +42,7 @@ def population_from_dict(d: Any, where: str) -> Population:
     if not isinstance(k, int) or not 2 <= k <= 64 or not isinstance(n, int) or n < 0:
         raise PopulationFileError(f"{where}: bad k={k!r} or n={n!r}")
     if not isinstance(arrays, dict) or set(arrays) != set(_DTYPES):
-        missing = sorted(set(_DTYPES) - set(arrays or {}))
+        missing = sorted(set(_DTYPES) - set(arrays if isinstance(arrays, dict) else {}))
         raise PopulationFileError(f"{where}: arrays missing or unexpected (missing: {missing})")
     values = {}
     for name, dtype in _DTYPES.items():
@@ -83,12 +83,26 @@ def load_checkpoint(path: str | Path) -> ClassifierSystem:
     for key in ("params", "seed", "coordinator", "slices"):
         if key not in doc:
             raise PopulationFileError(f"{path}: not a checkpoint (no {key!r})")
-    params = ICSParams.from_mapping(doc["params"], where=f"{path}: params")
+    if not isinstance(doc["params"], dict):
+        raise PopulationFileError(f"{path}: params must be a map")
+    try:
+        params = ICSParams.from_mapping(doc["params"], where=f"{path}: params")
+    except ConfigError as err:  # a hostile file is a bad file, whatever it holds
+        raise PopulationFileError(str(err)) from err
     seed = doc["seed"]
-    if not isinstance(seed, int):
-        raise PopulationFileError(f"{path}: seed must be an integer")
-    slices = [CFSlice(params, seed, population_from_dict(d, f"{path}: slice {i}"))
-              for i, d in enumerate(doc["slices"])]
+    if type(seed) is not int or not 0 <= seed < 2**64:
+        raise PopulationFileError(f"{path}: seed must be an integer in [0, 2^64)")
+    if not isinstance(doc["slices"], list) or not doc["slices"]:
+        raise PopulationFileError(f"{path}: slices must be a non-empty list")
+    pops = [population_from_dict(d, f"{path}: slice {i}") for i, d in enumerate(doc["slices"])]
+    gids = np.concatenate([p.gid for p in pops])
+    for i, pop in enumerate(pops):
+        if pop.k != params.k:
+            raise PopulationFileError(f"{path}: slice {i} holds rules of k={pop.k}, params "
+                                      f"say k={params.k}")
+    if len(np.unique(gids)) != len(gids):
+        raise PopulationFileError(f"{path}: slices repeat rule ids")
+    slices = [CFSlice(params, seed, pop) for pop in pops]
     state = _state_from_dict(doc["coordinator"], f"{path}: coordinator")
     return ClassifierSystem(params, seed, InProcessBackend(params, seed, slices), state)
 
@@ -119,16 +133,26 @@ def _state_from_dict(d: Any, where: str) -> CoordinatorState:
              "cover_rounds", "last_ga_cycle"}
     if not isinstance(d, dict) or set(d) != names:
         raise PopulationFileError(f"{where}: expected the keys {sorted(names)}")
+    for name in sorted(names - {"carried", "energy_history"}):
+        if type(d[name]) is not int:
+            raise PopulationFileError(f"{where}: {name} must be an integer, got "
+                                      f"{type(d[name]).__name__}")
     try:
-        carried = [(int(m), int(g)) for m, g in d["carried"]]
-        history = [int(e) for e in d["energy_history"]]
+        carried = [(_int(m), _int(g)) for m, g in d["carried"]]
+        history = [_int(e) for e in d["energy_history"]]
     except (TypeError, ValueError) as err:
         raise PopulationFileError(f"{where}: bad carried messages or energy history") from err
-    return CoordinatorState(cycle=int(d["cycle"]), next_gid=int(d["next_gid"]), carried=carried,
-                            energy_history=history, ga_rounds=int(d["ga_rounds"]),
-                            mutespec_rounds=int(d["mutespec_rounds"]),
-                            cover_rounds=int(d["cover_rounds"]),
-                            last_ga_cycle=int(d["last_ga_cycle"]))
+    return CoordinatorState(cycle=d["cycle"], next_gid=d["next_gid"], carried=carried,
+                            energy_history=history, ga_rounds=d["ga_rounds"],
+                            mutespec_rounds=d["mutespec_rounds"],
+                            cover_rounds=d["cover_rounds"], last_ga_cycle=d["last_ga_cycle"])
+
+
+def _int(v: Any) -> int:
+    """An exact integer from a file (no floats, strings or bools standing in)."""
+    if type(v) is not int:
+        raise TypeError(f"expected an integer, got {type(v).__name__}")
+    return v
 
 
 def _write(path: str | Path, doc: dict[str, Any]) -> None:

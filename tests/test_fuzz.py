@@ -1,0 +1,332 @@
+"""Hostile input: every decoder, fed random and mutated input, raises only its documented
+error type, with a message that names what was wrong, and never hangs.
+
+Each property runs twice: a few hundred examples in the normal suite, and 10,000 under
+``-m slow`` (the counts are asserted, so a silently shrunken run fails).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import signal
+import tempfile
+from collections import Counter
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import msgpack
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import world.messages  # noqa: F401  (registers the world's messages)
+from alecsys_net import codec, wire
+from alecsys_net.codec import DecodeError, decode, encode
+from alecsys_net.errors import ConfigError, PopulationFileError
+from alecsys_net.exchange import ChildSpec, Credit, CycleDown
+from alecsys_net.experiments.spec import parse_experiment
+from alecsys_net.inprocess import in_process_cs
+from alecsys_net.multiplexer import mux_params
+from alecsys_net.notation import Rule
+from alecsys_net.persist import (
+    _state_from_dict,
+    load_checkpoint,
+    load_population,
+    population_from_dict,
+    population_to_dict,
+    save_checkpoint,
+)
+from alecsys_net.population import random_population
+from alecsys_net.recovery import decode_checkpoint_doc
+
+FAST = 200
+SLOW = 10_000
+HANG_S = 5.0
+COUNTS: Counter[str] = Counter()
+
+# --- the decoders' inputs ------------------------------------------------------------------
+ALL_TYPES = tuple(codec.registered().values())
+_PARAMS = mux_params(2, population=20)
+_POP = random_population(_PARAMS, 1, np.arange(20, dtype=np.int64))
+
+
+def _valid_messages() -> list[bytes]:
+    """Real encodings of the engine's messages: mutated, they are the nastiest input."""
+    rule = Rule(1, 1, 0, 0, 1)
+    down = CycleDown(7, (5, 9), Credit(6, [1, 2], [0.5, -1.0], [True, False]),
+                     (ChildSpec(3, 21, rule, rule, 2, False, True, 4.0, 1, 0),))
+    msgs: list[Any] = [wire.cycle_to_wire(1, down), wire.ProbeMsg(2),
+                       wire.GatherMsg(3, 100), wire.CheckpointMsg(4, 7, 100),
+                       wire.RollbackMsg(5, 7), wire.AckMsg(5, 1, 7, 20, ""),
+                       wire.StopMsg("close"), wire.ErrorMsg(6, 0, "boom"),
+                       wire.ProbeReplyMsg(2, 4),
+                       wire.UpMsg(1, 7, [(1.0, 2, 0.5, 1, 9)], 10, 3, 20, 5, 6, 0)]
+    msgs += wire.population_to_wire(9, 0, _POP, 8)
+    return [encode(m) for m in msgs]
+
+
+VALID = _valid_messages()
+_MSGPACK_LEAF = (st.none() | st.booleans() | st.integers(-(2**70), 2**70)
+                 | st.floats(allow_nan=True) | st.text(max_size=20) | st.binary(max_size=64))
+MSGPACK_VALUE = st.recursive(
+    _MSGPACK_LEAF,
+    lambda inner: st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=10), inner,
+                                                                  max_size=5),
+    max_leaves=20)
+
+
+def _packable(v: Any) -> Any:
+    """Integers outside msgpack's 64-bit range become floats (so every value packs)."""
+    if isinstance(v, bool) or v is None:
+        return v
+    if isinstance(v, int) and not -(2**63) <= v < 2**64:
+        return float(v)
+    if isinstance(v, list):
+        return [_packable(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _packable(x) for k, x in v.items()}
+    return v
+
+
+@st.composite
+def envelopes(draw: st.DrawFn) -> bytes:
+    """A well-formed envelope for a registered message with the right field names and random
+    values (or a random version / extra field now and then)."""
+    cls = draw(st.sampled_from(ALL_TYPES))
+    names = [f.name for f in dataclasses.fields(cls)]
+    body = {n: draw(MSGPACK_VALUE) for n in names if draw(st.integers(0, 9)) > 0}
+    if draw(st.booleans()):
+        body[draw(st.text(max_size=8))] = draw(MSGPACK_VALUE)
+    version = draw(st.sampled_from([1, 1, 1, 0, 2, -1, "1", None]))
+    return bytes(msgpack.packb(_packable({"v": version, "t": codec.tag_of(cls), "d": body}),
+                               use_bin_type=True))
+
+
+@st.composite
+def mutated(draw: st.DrawFn, valid: list[bytes]) -> bytes:
+    """A valid payload with bytes flipped, inserted, deleted or the tail cut."""
+    data = bytearray(draw(st.sampled_from(valid)))
+    for _ in range(draw(st.integers(1, 4))):
+        op = draw(st.integers(0, 3))
+        pos = draw(st.integers(0, max(0, len(data) - 1)))
+        if op == 0 and data:
+            data[pos] = draw(st.integers(0, 255))
+        elif op == 1:
+            data.insert(pos, draw(st.integers(0, 255)))
+        elif op == 2 and data:
+            del data[pos]
+        else:
+            del data[pos:]
+    return bytes(data)
+
+
+# --- the harness ---------------------------------------------------------------------------
+class Hang(Exception):
+    pass
+
+
+@contextmanager
+def no_hang(seconds: float = HANG_S) -> Iterator[None]:
+    def alarm(signum: int, frame: FrameType | None) -> None:
+        raise Hang(f"decoder still running after {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def rejects_cleanly(name: str, errors: tuple[type[Exception], ...],
+                    call: Callable[[], object]) -> None:
+    """``call`` returns or raises one of ``errors`` with a message that says something."""
+    COUNTS[name] += 1
+    with no_hang():
+        try:
+            call()
+        except errors as err:
+            text = str(err)
+            assert len(text) >= 8 and not text.isspace(), f"{name}: vague rejection {text!r}"
+
+
+def properties(name: str, strategy: st.SearchStrategy[Any],
+               check: Callable[[Any], None]) -> tuple[Callable[[], None], Callable[[], None]]:
+    """The fast test (normal suite) and the 10,000-example one (slow) of one property."""
+    common = dict(deadline=None, database=None,
+                  suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+    @settings(max_examples=FAST, **common)  # type: ignore[arg-type]
+    @given(strategy)
+    def fast(x: Any) -> None:
+        check(x)
+
+    @settings(max_examples=SLOW, **common)  # type: ignore[arg-type]
+    @given(strategy)
+    def slow_run(x: Any) -> None:
+        check(x)
+
+    @pytest.mark.slow
+    def slow() -> None:
+        before = COUNTS[name]
+        slow_run()
+        ran = COUNTS[name] - before
+        print(f"{name}: {ran} inputs")
+        assert ran >= SLOW, f"{name}: only {ran} inputs"
+
+    return fast, slow
+
+
+# --- codec ---------------------------------------------------------------------------------
+def _decode(data: bytes) -> None:
+    rejects_cleanly("codec", (DecodeError,), lambda: decode(data, ALL_TYPES))
+    rejects_cleanly("codec", (DecodeError,), lambda: decode(data, wire.DOWN_TYPES))
+
+
+test_codec_random_bytes, test_codec_random_bytes_slow = properties(
+    "codec", st.binary(max_size=600), _decode)
+test_codec_envelopes, test_codec_envelopes_slow = properties("codec", envelopes(), _decode)
+test_codec_mutated, test_codec_mutated_slow = properties("codec", mutated(VALID), _decode)
+
+
+def test_codec_refuses_oversized_payloads() -> None:
+    big = encode(wire.ErrorMsg(1, 0, "x" * 5000))
+    with pytest.raises(DecodeError, match=r"payload of \d+ bytes exceeds the limit of 4096"):
+        decode(big, wire.ErrorMsg, max_size=4096)
+    assert decode(big, wire.ErrorMsg).error == "x" * 5000
+
+
+def test_codec_schema_version_mismatch_is_named() -> None:
+    raw = msgpack.unpackb(encode(wire.RollbackMsg(5, 7)))
+    raw["v"] = 2
+    with pytest.raises(DecodeError, match=r"RollbackMsg .*schema version mismatch: got 2, "
+                                          r"expected 1"):
+        decode(msgpack.packb(raw), wire.RollbackMsg)
+
+
+# --- persist: population files, in-process checkpoints, coordinator state -----------------
+_TMP = Path(tempfile.mkdtemp(prefix="alecsys-fuzz-"))
+_POP_FILE = msgpack.packb({"format": "alecsys-population", "version": 1,
+                           "population": population_to_dict(_POP)}, use_bin_type=True)
+
+
+def _checkpoint_bytes() -> bytes:
+    cs = in_process_cs(_PARAMS, 1, partitions=2)
+    path = _TMP / "valid-checkpoint.msgpack"
+    save_checkpoint(path, cs)
+    return path.read_bytes()
+
+
+_CKPT_FILE = _checkpoint_bytes()
+
+
+def _load_files(data: bytes) -> None:
+    path = _TMP / "fuzzed.msgpack"
+    path.write_bytes(data)
+    rejects_cleanly("persist", (PopulationFileError,), lambda: load_population(path))
+    rejects_cleanly("persist", (PopulationFileError,), lambda: load_checkpoint(path))
+
+
+@st.composite
+def population_docs(draw: st.DrawFn) -> Any:
+    """Population maps with the right shape and wrong details."""
+    arrays = {name: draw(st.binary(max_size=200)) if draw(st.integers(0, 5)) else
+              draw(MSGPACK_VALUE) for name in population_to_dict(_POP)["arrays"]}
+    if draw(st.booleans()):
+        arrays.pop(draw(st.sampled_from(sorted(arrays))))
+    return {"k": draw(st.integers(-3, 70) | MSGPACK_VALUE), "n": draw(st.integers(-2, 30)),
+            "arrays": arrays}
+
+
+def _population_doc(doc: Any) -> None:
+    rejects_cleanly("persist", (PopulationFileError,),
+                    lambda: population_from_dict(doc, "fuzz"))
+    rejects_cleanly("persist", (PopulationFileError,), lambda: _state_from_dict(doc, "fuzz"))
+
+
+test_persist_files, test_persist_files_slow = properties(
+    "persist", mutated([_POP_FILE, _CKPT_FILE]) | st.binary(max_size=300), _load_files)
+test_persist_docs, test_persist_docs_slow = properties(
+    "persist", population_docs() | MSGPACK_VALUE, _population_doc)
+
+
+# --- recovery checkpoints -----------------------------------------------------------------
+_RECOVERY_DOC = msgpack.packb({
+    "format": "alecsys-recovery-checkpoint", "version": 1, "cycle": 2, "seed": 1, "workers": 2,
+    "params": dataclasses.asdict(_PARAMS), "task": {}, "record": b"\x01\x00",
+    "coordinator": {"cycle": 2, "next_gid": 20, "carried": [], "energy_history": [],
+                    "ga_rounds": 0, "mutespec_rounds": 0, "cover_rounds": 0,
+                    "last_ga_cycle": -1}}, use_bin_type=True)
+
+
+def test_recovery_document_is_valid() -> None:
+    assert decode_checkpoint_doc(_RECOVERY_DOC, "x")["cycle"] == 2
+
+
+def _recovery(data: bytes) -> None:
+    rejects_cleanly("recovery", (PopulationFileError,),
+                    lambda: decode_checkpoint_doc(data, "fuzz"))
+
+
+test_recovery_docs, test_recovery_docs_slow = properties(
+    "recovery", mutated([_RECOVERY_DOC]) | st.binary(max_size=300), _recovery)
+
+
+# --- experiment YAML ----------------------------------------------------------------------
+_DEMO = (Path(__file__).parents[1] / "alecsys_net/experiments/builtin/demo.yaml").read_text()
+_YAML_CHARS = st.sampled_from([*":-[]{},#&*!|>'\"%@` \n\tabcxyz019.", "name", "configs",
+                               "phases", "cycles", "architecture", "play-cs", "true", "~"])
+
+
+@st.composite
+def yaml_texts(draw: st.DrawFn) -> str:
+    if draw(st.booleans()):
+        return "".join(draw(st.lists(_YAML_CHARS, max_size=60)))
+    text = list(_DEMO)
+    for _ in range(draw(st.integers(1, 4))):
+        if not text:
+            break
+        pos = draw(st.integers(0, len(text) - 1))
+        op = draw(st.integers(0, 2))
+        if op == 0:
+            text[pos] = draw(_YAML_CHARS)
+        elif op == 1:
+            del text[pos]
+        else:
+            del text[pos:]
+    return "".join(text)
+
+
+def _yaml(text: str) -> None:
+    rejects_cleanly("yaml", (ConfigError,), lambda: parse_experiment(text, "fuzz.yaml"))
+
+
+test_yaml, test_yaml_slow = properties("yaml", yaml_texts() | st.text(max_size=200), _yaml)
+
+
+# --- robot serial frames (robot_bridge/protocol.py, when present) -------------------------
+try:
+    from robot_bridge import protocol as robot
+except ImportError:  # pragma: no cover - robot_bridge is another engineer's work in progress
+    robot = None  # type: ignore[assignment]
+
+if robot is not None:
+    _FRAMES = [robot.cobs_encode(robot.encode_packet(robot.Packet(robot.MsgType.MOTOR, 7,
+                                                                  bytes([5]))))]
+
+    def _frame(data: bytes) -> None:
+        def both() -> None:
+            reader = robot.FrameReader()
+            reader.feed(data + b"\x00")
+            assert all(len(str(e)) > 5 for e in [reader.last_error] if e is not None)
+            robot.decode_frame(data)
+
+        rejects_cleanly("robot", (robot.FrameError,), both)
+
+    test_robot_frames, test_robot_frames_slow = properties(
+        "robot", mutated(_FRAMES) | st.binary(max_size=120), _frame)
