@@ -220,6 +220,7 @@ class Worker:
                 if msg.seq <= self._floor:
                     self.stale += 1
                     continue
+                self._floor = msg.seq  # seqs only grow: a repeat is a duplicate or a replay
                 try:
                     self._handle(msg)
                 except _Abandon:
