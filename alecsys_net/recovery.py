@@ -266,6 +266,21 @@ def _take(cs: ClassifierSystem, backend: DistributedBackend, task: Task, record:
     return ck
 
 
+def _restore_fleet(backend: DistributedBackend, lost: WorkerLost, cycle: int,
+                   store: CheckpointStore) -> None:
+    """Replace the lost worker and roll everyone back to checkpoint ``cycle``; a worker lost
+    meanwhile is replaced in turn (every replacement starts from the same checkpoint)."""
+    for _attempt in range(MAX_RECOVERIES):
+        try:
+            backend.replace_worker(lost.worker, store.slice_path(lost.worker))
+            backend.rollback(cycle)
+            return
+        except WorkerLost as again:
+            lost = again
+    backend.close()
+    raise lost
+
+
 def run_with_recovery(backend: DistributedBackend, task: Task, total: int, every: int,
                       store: CheckpointStore, resume: Checkpoint | None = None,
                       kill: tuple[int, int] | None = None,
@@ -321,8 +336,7 @@ def run_with_recovery(backend: DistributedBackend, task: Task, total: int, every
             else:
                 detect, basis = lost.detected - last_ok, "end of the last good cycle"
             killed_at = None
-            backend.replace_worker(lost.worker, store.slice_path(lost.worker))
-            backend.rollback(ck.cycle)
+            _restore_fleet(backend, lost, ck.cycle, store)
             cs = ClassifierSystem(params, seed, backend,
                                   _state_from_dict(ck.coordinator, "checkpoint"))
             task.load_state(ck.task)

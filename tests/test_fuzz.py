@@ -146,7 +146,6 @@ def no_hang(seconds: float = HANG_S) -> Iterator[None]:
 def rejects_cleanly(name: str, errors: tuple[type[Exception], ...],
                     call: Callable[[], object]) -> None:
     """``call`` returns or raises one of ``errors`` with a message that says something."""
-    COUNTS[name] += 1
     with no_hang():
         try:
             call()
@@ -161,15 +160,19 @@ def properties(name: str, strategy: st.SearchStrategy[Any],
     common = dict(deadline=None, database=None,
                   suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
+    def counted(x: Any) -> None:
+        COUNTS[name] += 1
+        check(x)
+
     @settings(max_examples=FAST, **common)  # type: ignore[arg-type]
     @given(strategy)
     def fast(x: Any) -> None:
-        check(x)
+        counted(x)
 
     @settings(max_examples=SLOW, **common)  # type: ignore[arg-type]
     @given(strategy)
     def slow_run(x: Any) -> None:
-        check(x)
+        counted(x)
 
     @pytest.mark.slow
     def slow() -> None:

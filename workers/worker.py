@@ -119,6 +119,8 @@ class Worker:
             self._ckpt = (None, _copy(pop))
         self.slice = CFSlice(config.params, config.seed, pop)
         self._floor = 0
+        self._rolled = -1
+        """Seq of the last rollback applied."""
         """Down messages with a seq up to this are stale (sent before the last rollback)."""
         self.bad_payloads = 0
         self.stale = 0
@@ -146,8 +148,9 @@ class Worker:
                 self._bad(s.key, err)
                 continue
             if isinstance(msg, RollbackMsg):
-                self._rollback(msg)
-                raise _Abandon(f"rolled back to cycle {msg.cycle}")
+                if self._rollback(msg):
+                    raise _Abandon(f"rolled back to cycle {msg.cycle}")
+                continue
             raise _Stop(f"stop from the coordinator: {msg.reason}")
         while (ev := self._coord.recv(timeout=0)) is not None:
             if ev[1]:
@@ -311,10 +314,16 @@ class Worker:
         self._ckpt = (msg.cycle, _copy(self.slice.pop))
         self._gather(GatherMsg(msg.seq, msg.chunk_rows))
 
-    def _rollback(self, msg: RollbackMsg) -> None:
+    def _rollback(self, msg: RollbackMsg) -> bool:
         """Restore the checkpointed slice; acknowledged straight to the coordinator (an
-        error names what is missing, and the coordinator gives up the run)."""
-        self._floor = max(self._floor, msg.seq)
+        error names what is missing, and the coordinator gives up the run).  A repeat of
+        the rollback already applied is only acknowledged again, and an older one ignored:
+        neither may undo the cycles run since.  True when the slice was restored."""
+        if msg.seq < self._floor or msg.seq == self._rolled:
+            if msg.seq == self._rolled == self._floor:
+                self._ack(msg, "")
+            return False
+        self._floor = self._rolled = msg.seq
         error = ""
         if self._ckpt is None:
             error = f"worker {self.index}: no checkpoint to roll back to"
@@ -325,6 +334,10 @@ class Worker:
             self.slice = CFSlice(self.cfg.params, self.cfg.seed, _copy(self._ckpt[1]))
         if error:
             self._say(error)
+        self._ack(msg, error)
+        return True
+
+    def _ack(self, msg: RollbackMsg, error: str) -> None:
         self.t.publish(self.keys.ack(self.index),
                        encode(AckMsg(msg.seq, self.index, msg.cycle, len(self.slice.pop), error)))
 
