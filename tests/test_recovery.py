@@ -127,3 +127,41 @@ def test_checkpoint_document_errors_name_the_problem(tmp_path: Path) -> None:
     with pytest.raises(PopulationFileError, match="no checkpoint"):
         CheckpointStore(tmp_path).latest()
     assert not os.listdir(tmp_path)
+
+
+def worker_index(pid: int) -> int | None:
+    try:
+        argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return None
+    return int(argv[argv.index(b"--index") + 1]) if b"--index" in argv else None
+
+
+@pytest.mark.slow
+def test_worker_killed_from_outside_is_replaced(tmp_path: Path) -> None:
+    """As above, but the SIGKILL comes from another process at an arbitrary moment."""
+    sha, correct = undisturbed(SEED, CYCLES, 4)
+    store = CheckpointStore(tmp_path)
+    with ProcessGroup() as group:
+        proc = group.spawn_cmd(mux_cmd("--checkpoint-every", "400", "--checkpoint-dir",
+                                       str(tmp_path)))
+        deadline = time.monotonic() + 90
+        while True:
+            assert proc.poll() is None, group.output(proc)
+            assert time.monotonic() < deadline, "no checkpoint of cycle >= 800 in time"
+            try:
+                if store.latest().cycle >= 800:
+                    break
+            except PopulationFileError:
+                pass
+            time.sleep(0.05)
+        victim = next(p for p in children_of(proc.pid) if worker_index(p) == 2)
+        os.kill(victim, 9)
+        assert proc.wait(timeout=120) == 0, group.output(proc)
+        result = last_json(group.output(proc))
+    assert result["population_sha256"] == sha
+    assert result["correct_last_1000"] == correct
+    recoveries = result["recoveries"]
+    assert isinstance(recoveries, list) and len(recoveries) == 1
+    assert recoveries[0]["worker"] == 2
+    print(recoveries[0])
