@@ -51,8 +51,9 @@ def main() -> int:
         """After cycle ``cycle``: at a multiple of ``every`` that is just after that cycle's
         checkpoint (so the first sample already holds the coordinator's slice copies)."""
         if (cycle % args.every == 0 and cycle > 0) or cycle == args.cycles - 1:
-            row: dict[str, object] = {"cycle": cycle + 1, "seconds": round(time.perf_counter() - started, 1),
-                   "coordinator": rss_kib(os.getpid())}
+            row: dict[str, object] = {"cycle": cycle + 1,
+                                      "seconds": round(time.perf_counter() - started, 1),
+                                      "coordinator": rss_kib(os.getpid())}
             for i, pid in enumerate(backend.pids):
                 row[f"worker{i}"] = rss_kib(pid)
             samples.append(row)
