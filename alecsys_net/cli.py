@@ -22,6 +22,7 @@ REGISTRARS: tuple[str, ...] = (
     "workers.cli",
     "robot_bridge.cli",
     "deploy.cli",
+    "alecsys_net.view.cli",
 )
 
 

@@ -17,6 +17,12 @@ def register(subparsers: Any) -> None:
                    "runner's, plus population_sha256 per classifier system)")
     p.add_argument("--out", help="output folder (default: the file's output)")
     p.add_argument("--startup-timeout", type=float, default=60.0)
+    p.add_argument("--telemetry", dest="telemetry", action="store_true", default=True,
+                   help="publish and record the run's live status (the default)")
+    p.add_argument("--no-telemetry", dest="telemetry", action="store_false")
+    p.add_argument("--view", action="store_true", help="serve the live view (alecsys view) "
+                   "of the fleet during the run and print its URL")
+    p.add_argument("--view-port", type=int, default=0, help="port of --view (default: free)")
     p.set_defaults(handler=run_launch)
 
     h = subparsers.add_parser("host", help="host agent of a multi-host fleet: start once on "
@@ -67,8 +73,19 @@ def run_launch(args: argparse.Namespace) -> int:
     fleet = load_fleet(args.file)
     started = time.perf_counter()
     out = Path(args.out) if args.out else fleet.output
-    launched = launch(fleet, quick_run=args.quick, startup_timeout=args.startup_timeout,
-                      out=out)
+    server = None
+    if args.view:
+        from alecsys_net.view.server import ViewServer
+
+        server = ViewServer(fleet.run, port=args.view_port).start()
+        print(f"view: {server.url}", file=sys.stderr, flush=True)
+    try:
+        launched = launch(fleet, quick_run=args.quick, startup_timeout=args.startup_timeout,
+                          out=out, telemetry=args.telemetry or args.view,
+                          sinks=[server.hub.threadsafe()] if server else [])
+    finally:
+        if server is not None:
+            server.close()
     doc = write(fleet, launched, time.perf_counter() - started, out)
     if args.json:
         print(json.dumps(doc))

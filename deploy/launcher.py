@@ -17,7 +17,7 @@ import json
 import socket
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import cast
@@ -34,6 +34,14 @@ from alecsys_net.experiments.runner import (
 )
 from alecsys_net.experiments.spec import Experiment, RunConfig
 from alecsys_net.params import ICSParams
+from alecsys_net.telemetry import (
+    RECORDING,
+    Recorder,
+    Sink,
+    TelemetryObserver,
+    TelemetryPublisher,
+    WorkerStatus,
+)
 from alecsys_net.transport import Transport
 from deploy import keys
 from deploy.remote_cs import RemoteCS
@@ -78,16 +86,22 @@ def quick(experiment: Experiment) -> Experiment:
 
 
 def launch(fleet: Fleet, quick_run: bool = False, log: Callable[[str], None] | None = None,
-           startup_timeout: float = 60.0, out: Path | None = None) -> Launched:
+           startup_timeout: float = 60.0, out: Path | None = None, telemetry: bool = True,
+           sinks: Sequence[Sink] = ()) -> Launched:
     """Every replication of the fleet (one with ``quick_run``); processes' logs go to
-    ``out/logs/r<i>/`` (default: the fleet's output folder)."""
+    ``out/logs/r<i>/`` (default: the fleet's output folder).  With ``telemetry`` the launcher
+    publishes each replication's status (`alecsys_net.telemetry`), records it in
+    ``out/telemetry.jsonl`` and hands it to ``sinks`` (the in-process view)."""
     experiment = quick(fleet.experiment) if quick_run else fleet.experiment
     say = log or (lambda text: print(text, file=sys.stderr, flush=True))
     done = Launched(experiment, [])
+    if telemetry:
+        with contextlib.suppress(FileNotFoundError):
+            ((out or fleet.output) / RECORDING).unlink()
     for rep in range(experiment.runs):
         result, timing = launch_run(fleet, experiment.configs[0], rep, experiment.seed,
                                     experiment.curve_bin, say, startup_timeout,
-                                    out or fleet.output)
+                                    out or fleet.output, telemetry, sinks)
         done.results.append(result)
         done.timings.append(timing)
         say(f"replication {rep}: P {result.P} in {result.seconds:.1f} s "
@@ -182,7 +196,8 @@ def _argv(fleet: Fleet, run: str, started: dict[str, tuple[ICSParams, int]],
 
 def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_bin: int,
                say: Callable[[str], None], startup_timeout: float = 60.0,
-               out: Path | None = None) -> tuple[RunResult, LaunchTiming]:
+               out: Path | None = None, telemetry: bool = False,
+               sinks: Sequence[Sink] = ()) -> tuple[RunResult, LaunchTiming]:
     from alecsys_net.fleet_session import fleet_zenoh_config
     from alecsys_net.zenoh_transport import ZenohTransport
     from world.service import WorldClient
@@ -227,12 +242,24 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
                                                timeout=30.0), first)
 
             engine = FleetEngine(transport, run, started)
+            publisher = TelemetryPublisher(transport, run) if telemetry else None
+            recorder = Recorder((out or fleet.output) / RECORDING) if telemetry else None
+            observer = TelemetryObserver(
+                run, [s for s in (publisher, recorder) if s is not None] + list(sinks),
+                workers=lambda: _workers(commands, [local, *spawners.values()])) \
+                if telemetry else None
             try:
                 result = run_one(config, rep, base_seed, engine, curve_bin,
                                  world_factory=world_factory,
-                                 parallel_training=fleet.parallel_training)
+                                 parallel_training=fleet.parallel_training,
+                                 observer=observer)
             except Exception as err:
                 raise LaunchError(_explain(err, [local, *spawners.values()])) from err
+            finally:
+                if publisher is not None:
+                    publisher.close()
+                if recorder is not None:
+                    recorder.close()
             timing.first_cycle_seconds = (first[0] if first else time.perf_counter()) \
                 - started_at
         finally:
@@ -240,6 +267,20 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
             for spawner in [*spawners.values(), local]:
                 spawner.stop_all()
     return result, timing
+
+
+def _workers(commands: dict[str, list[str]], spawners: list[Spawner]) -> list[WorkerStatus]:
+    """Every worker process of the run, alive unless its spawner saw it exit."""
+    dead: set[str] = set()
+    for spawner in spawners:
+        with contextlib.suppress(Exception):
+            dead.update(role for role, _, _ in spawner.exited())
+    out = []
+    for role in commands:
+        if role.startswith("worker."):
+            _, cs, index = role.split(".")
+            out.append(WorkerStatus(cs, int(index), role not in dead))
+    return out
 
 
 def _explain(err: Exception, spawners: list[Spawner]) -> str:

@@ -86,6 +86,27 @@ WorldFactory = Callable[[WorldConfig, int], WorldLike]
 trained at the same time (each needs its own world), 0 otherwise."""
 
 
+@dataclass(slots=True)
+class CycleEvent:
+    """One cycle, as an observer (telemetry) sees it after the reinforcement."""
+
+    run_name: str
+    config_name: str
+    phase: str
+    test: bool
+    phase_cycle: int
+    action: int
+    reward: float
+    correct: bool
+    outcome: StepOutcome
+    agent: Agent
+    world: WorldLike
+
+
+CycleObserver = Callable[[CycleEvent], None]
+"""Called after every cycle; must be cheap (the telemetry observer rate-limits itself)."""
+
+
 def _local_world(config: WorldConfig, slot: int) -> WorldLike:
     return World(config)
 
@@ -93,11 +114,12 @@ def _local_world(config: WorldConfig, slot: int) -> WorldLike:
 def run_one(config: RunConfig, run: int, base_seed: int, engine: CSBuilder = IN_PROCESS,
             curve_bin: int = 10, keep_actions: bool = False,
             world_factory: WorldFactory | None = None,
-            parallel_training: bool = False) -> RunResult:
+            parallel_training: bool = False,
+            observer: CycleObserver | None = None) -> RunResult:
     """One run of a configuration.  ``world_factory`` makes each phase's world (default: a
     local World); ``parallel_training`` runs consecutive basic-CS training phases of modular
     shaping at the same time, each in its own world, with the same result as one after the
-    other (see `concurrent_groups`)."""
+    other (see `concurrent_groups`).  ``observer`` (telemetry) is called after every cycle."""
     started = time.perf_counter()
     seed = derive_seed(base_seed, run)
     seeds = {name: derive_seed(seed, name)
@@ -120,12 +142,12 @@ def run_one(config: RunConfig, run: int, base_seed: int, engine: CSBuilder = IN_
             if len(group) == 1:
                 world, sensors, bits, acts = _play_phase(
                     config, group[0], seed, agent, world, sensors, make_world, 0, policy,
-                    counter, keep_actions)
+                    counter, keep_actions, observer)
             else:
                 assert isinstance(agent, SwitchArchitecture)
                 world, sensors, bits, acts = _play_together(
                     config, group, seed, agent, world, sensors, make_world, policy,
-                    keep_actions)
+                    keep_actions, observer)
             curve += bits
             actions += acts
         hashes = agent.population_sha256()
@@ -142,7 +164,8 @@ def _world_config(config: RunConfig, index: int) -> WorldConfig:
 
 def _play_phase(config: RunConfig, index: int, seed: int, agent: Agent, world: WorldLike | None,
                 sensors: Sensors | None, make_world: WorldFactory, slot: int, policy: Policy,
-                counter: PerformanceCounter | None, keep_actions: bool
+                counter: PerformanceCounter | None, keep_actions: bool,
+                observer: CycleObserver | None = None
                 ) -> tuple[WorldLike, Sensors, list[bool], list[int]]:
     """Phase ``index``: a fresh world when its configuration differs from the last one's."""
     phase = config.phases[index]
@@ -169,6 +192,10 @@ def _play_phase(config: RunConfig, index: int, seed: int, agent: Agent, world: W
             counter.record(outcome)
         else:
             curve.append(trainer.correct(outcome))
+        if observer is not None:
+            observer(CycleEvent(config.name, config.name, phase.name, phase.test, cycle,
+                                left * 4 + right, reward, bool(trainer.correct(outcome)),
+                                outcome, agent, world))
     return world, sensors, curve, actions
 
 
@@ -218,7 +245,8 @@ class _OrderedEffector(Effector):
 
 def _play_together(config: RunConfig, group: list[int], seed: int, agent: SwitchArchitecture,
                    world: WorldLike | None, sensors: Sensors | None, make_world: WorldFactory,
-                   policy: Policy, keep_actions: bool
+                   policy: Policy, keep_actions: bool,
+                   observer: CycleObserver | None = None
                    ) -> tuple[WorldLike, Sensors, list[bool], list[int]]:
     done = [threading.Event() for _ in group]
 
@@ -229,9 +257,9 @@ def _play_together(config: RunConfig, group: list[int], seed: int, agent: Switch
         try:
             if k == 0:
                 return _play_phase(config, index, seed, solo, world, sensors, make_world, 0,
-                                   policy, None, keep_actions)
+                                   policy, None, keep_actions, observer)
             return _play_phase(config, index, seed, solo, None, None, make_world, k, policy,
-                               None, keep_actions)
+                               None, keep_actions, observer)
         finally:
             done[k].set()
 

@@ -1,0 +1,333 @@
+"""Live status of a run (issue 9): a compact typed message, built at a bounded rate, sent
+without ever making the fleet wait.
+
+The runner calls a `TelemetryObserver` after every cycle (`run_one(..., observer=...)`).  The
+per-cycle work is a few additions; a `Status` is built at most `rate_hz` times per second and
+handed to sinks: `TelemetryPublisher` (Zenoh key ``alecsys/<run>/telemetry/status``, through a
+background thread with a one-slot mailbox: a slow network drops statuses, never cycles),
+`Recorder` (JSON lines in the run's output folder, for `alecsys view --replay`) and any
+callable (the in-process view server).  The ten strongest rules cost a population gather, so
+they are refreshed only every `rules_every` seconds.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any, Protocol
+
+import msgpack
+
+from alecsys_net.codec import DecodeError, decode, encode, message, tag_of
+from alecsys_net.notation import Rule, rule_to_str
+
+TELEMETRY_VERSION = 1
+RECORDING = "telemetry.jsonl"
+"""The recording's file name inside a run's output folder."""
+BIN = 20
+"""Cycles per point of the learning curve and of the reward curve (the paper's figures)."""
+
+
+def status_key(run: str) -> str:
+    return f"alecsys/{run}/telemetry/status"
+
+
+@dataclass(frozen=True, slots=True)
+class CSStatus:
+    name: str
+    energy: float | None
+    ga_rounds: int
+    mutespec_rounds: int
+    cover_rounds: int
+    frozen: bool
+
+
+@dataclass(frozen=True, slots=True)
+class WorkerStatus:
+    cs: str
+    index: int
+    alive: bool
+    compute_ms: float | None = None
+    """Mean compute time per cycle (the slowest worker's, as the coordinator measures it)."""
+    comm_ms: float | None = None
+    """Mean cycle time minus compute: publish, transfer, merge."""
+
+
+@dataclass(frozen=True, slots=True)
+class ArenaStatus:
+    width: float
+    height: float
+    lair: float
+    x: float
+    y: float
+    heading: float
+    light_x: float
+    light_y: float
+    predator: bool
+
+
+@message("telemetry.status", version=TELEMETRY_VERSION)
+@dataclass(frozen=True, slots=True)
+class Status:
+    run: str
+    config: str
+    phase: str
+    test: bool
+    cycle: int
+    """Cycles since the run started (all phases)."""
+    phase_cycle: int
+    action: int
+    reward: float
+    p_window: float
+    """Fraction of correct moves over the last `window` cycles."""
+    window: int
+    bins: list[tuple[int, float, float]]
+    """Recent complete bins of `BIN` cycles: (end cycle, fraction correct, reward sum); the
+    viewer merges them by end cycle, so a dropped status loses nothing."""
+    cs: list[CSStatus]
+    workers: list[WorkerStatus]
+    arena: ArenaStatus | None
+    rules: list[str]
+    """The ten strongest rules in the paper's notation, strongest first, with strength."""
+    wall: float
+    intensity: float | None = None
+    """Robot bridge: light intensity (Figs. 17-19)."""
+    avg_reward: float | None = None
+
+
+def to_json(status: Status) -> str:
+    return json.dumps(dataclasses.asdict(status), separators=(",", ":"))
+
+
+def from_dict(data: Any) -> Status:
+    """A Status from its JSON form, validated exactly as a wire message (DecodeError)."""
+    envelope = {"v": TELEMETRY_VERSION, "t": tag_of(Status), "d": data}
+    try:
+        raw = msgpack.packb(envelope, use_bin_type=True)
+    except (TypeError, ValueError) as err:
+        raise DecodeError(f"recording: {err}") from err
+    return decode(raw, Status)
+
+
+class CycleInfo(Protocol):
+    """What the runner tells the observer after each cycle (runner.CycleEvent)."""
+
+    run_name: str
+    config_name: str
+    phase: str
+    test: bool
+    phase_cycle: int
+    action: int
+    reward: float
+    correct: bool
+    outcome: Any
+    agent: Any
+    world: Any
+
+
+Sink = Callable[[Status], None]
+
+
+class TelemetryObserver:
+    """Turns cycles into Statuses at most `rate_hz` per second; thread-safe (modular shaping
+    runs two phases at once)."""
+
+    def __init__(self, run: str, sinks: list[Sink], rate_hz: float = 10.0, window: int = 100,
+                 rules_every: float = 2.0,
+                 workers: Callable[[], list[WorkerStatus]] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.run, self.sinks, self.window = run, sinks, window
+        self.interval = 1.0 / rate_hz
+        self.rules_every = rules_every
+        self.workers = workers
+        self.clock = clock
+        self.recent: deque[bool] = deque(maxlen=window)
+        self.bins: deque[tuple[int, float, float]] = deque(maxlen=30)
+        self._bin_ok = 0
+        self._bin_reward = 0.0
+        self._bin_n = 0
+        self.cycle = 0
+        self.sent = 0
+        self._next = 0.0
+        self._rules: list[str] = []
+        self._rules_at = -1e9
+        self._lock = threading.Lock()
+
+    def __call__(self, event: CycleInfo) -> None:
+        with self._lock:
+            self.cycle += 1
+            self.recent.append(event.correct)
+            self._bin_ok += event.correct
+            self._bin_reward += event.reward
+            self._bin_n += 1
+            if self._bin_n == BIN:
+                self.bins.append((self.cycle, self._bin_ok / BIN, round(self._bin_reward, 3)))
+                self._bin_ok, self._bin_reward, self._bin_n = 0, 0.0, 0
+            now = self.clock()
+            if now < self._next:
+                return
+            self._next = now + self.interval
+            status = self._status(event, now)
+        for sink in self.sinks:
+            sink(status)
+        self.sent += 1
+
+    def _status(self, e: CycleInfo, now: float) -> Status:
+        members = _members(e.agent)
+        if now - self._rules_at >= self.rules_every:
+            self._rules_at = now
+            self._rules = _strongest(members)
+        scene = getattr(e.outcome, "scene", None)
+        cfg = getattr(e.world, "config", None)
+        arena = None
+        if scene is not None and cfg is not None:
+            arena = ArenaStatus(cfg.arena_width, cfg.arena_height, cfg.lair_size,
+                                scene.mouse.x, scene.mouse.y, scene.mouse.heading,
+                                scene.light[0], scene.light[1], bool(scene.predator))
+        return Status(self.run, e.config_name, e.phase, e.test, self.cycle, e.phase_cycle,
+                      e.action, float(e.reward), sum(self.recent) / max(1, len(self.recent)),
+                      self.window, list(self.bins), [_cs_status(n, c) for n, c in members],
+                      (self.workers() if self.workers else []) + _backend_workers(members),
+                      arena, self._rules, time.time())
+
+
+def _members(agent: Any) -> list[tuple[str, Any]]:
+    """The agent's classifier systems by name (SingleCS, SwitchArchitecture; none for peers)."""
+    if hasattr(agent, "members"):
+        return [(n, m.cs) for n, m in agent.members.items()]
+    if hasattr(agent, "member"):
+        return [(agent.name, agent.member.cs)]
+    return []
+
+
+def _cs_status(name: str, cs: Any) -> CSStatus:
+    state = getattr(cs, "state", None)
+    energy = None
+    with contextlib.suppress(Exception):
+        energy = float(cs.energy)
+    return CSStatus(name, energy, getattr(state, "ga_rounds", 0),
+                    getattr(state, "mutespec_rounds", 0), getattr(state, "cover_rounds", 0),
+                    bool(getattr(cs, "frozen", False)))
+
+
+def _backend_workers(members: list[tuple[str, Any]]) -> list[WorkerStatus]:
+    """Per-worker status of DistributedBackends (in-process fleets): alive from the process,
+    compute/communication split from `timing`."""
+    out: list[WorkerStatus] = []
+    for name, cs in members:
+        backend = getattr(cs, "backend", None)
+        timing = getattr(backend, "timing", None)
+        procs = getattr(backend, "procs", None)
+        if timing is None or not procs:
+            continue
+        n = max(1, timing.cycles)
+        compute = timing.compute_max_ns / n / 1e6
+        comm = max(0.0, timing.backend_ns / n / 1e6 - compute)
+        for i, p in enumerate(procs):
+            out.append(WorkerStatus(name, i, p.poll() is None, round(compute, 3),
+                                    round(comm, 3)))
+    return out
+
+
+def _strongest(members: list[tuple[str, Any]], n: int = 10) -> list[str]:
+    """The n strongest rules of the first local classifier system (a population gather)."""
+    for name, cs in members:
+        if not hasattr(cs, "state"):
+            continue  # a RemoteCS: the coordinator owns the population
+        try:
+            pop = cs.population()
+            order = pop.strength.argsort()[::-1][:n]
+            out = []
+            for i in order:
+                rule = Rule(int(pop.care1[i]), int(pop.value1[i]), int(pop.care2[i]),
+                            int(pop.value2[i]), int(pop.action[i]))
+                out.append(f"{name}: {rule_to_str(rule, pop.k)}  {float(pop.strength[i]):.1f}")
+            return out
+        except Exception:  # telemetry must never stop a run
+            return []
+    return []
+
+
+class TelemetryPublisher:
+    """Publishes the latest Status from a background thread: a one-slot mailbox, so a slow
+    or blocked network drops older statuses instead of stalling the caller."""
+
+    def __init__(self, transport: Any, run: str) -> None:
+        self.transport, self.key = transport, status_key(run)
+        self._slot: Status | None = None
+        self._cond = threading.Condition()
+        self._closed = False
+        self.dropped = 0
+        self.published = 0
+        self._thread = threading.Thread(target=self._pump, name="telemetry", daemon=True)
+        self._thread.start()
+
+    def __call__(self, status: Status) -> None:
+        with self._cond:
+            if self._slot is not None:
+                self.dropped += 1
+            self._slot = status
+            self._cond.notify()
+
+    def _pump(self) -> None:
+        while True:
+            with self._cond:
+                while self._slot is None and not self._closed:
+                    self._cond.wait()
+                if self._slot is None:
+                    return
+                status, self._slot = self._slot, None
+            try:
+                self.transport.publish(self.key, encode(status))
+                self.published += 1
+            except Exception:  # a closed transport ends telemetry, not the run
+                return
+
+    def close(self, timeout: float = 2.0) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify()
+        self._thread.join(timeout)
+
+
+class Recorder:
+    """Appends Statuses as JSON lines, at most `rate_hz` per second (a few per second is
+    enough to replay a run; the file stays small)."""
+
+    def __init__(self, path: Path, rate_hz: float = 5.0) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self._file: IO[str] = path.open("a", encoding="utf-8")
+        self.interval = 1.0 / rate_hz
+        self._last = -1e9
+        self._lock = threading.Lock()
+
+    def __call__(self, status: Status) -> None:
+        now = time.monotonic()
+        with self._lock:
+            if now - self._last < self.interval or self._file.closed:
+                return
+            self._last = now
+            self._file.write(to_json(status) + "\n")
+            self._file.flush()
+
+    def close(self) -> None:
+        with self._lock:
+            self._file.close()
+
+
+def read_recording(path: Path) -> Iterator[Status]:
+    """The valid Statuses of a recording, in order; damaged lines are skipped."""
+    with path.open(encoding="utf-8") as f:
+        for line in f:
+            try:
+                yield from_dict(json.loads(line))
+            except (ValueError, DecodeError):
+                continue
