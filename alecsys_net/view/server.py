@@ -124,7 +124,6 @@ def make_app(hub: Hub, run: str, replay: list[Status] | None = None,
              source: str = "live") -> web.Application:
     """The page, its script, /health and the websocket /ws."""
     app = web.Application()
-    app["hub"] = hub
 
     async def index(request: web.Request) -> web.FileResponse:
         return web.FileResponse(STATIC / "index.html")

@@ -1,0 +1,135 @@
+"""Telemetry (issue 9): the typed status message, rate limiting, the dropping publisher, the
+recording, and the runner's observer hook."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from alecsys_net.codec import DecodeError, decode, encode
+from alecsys_net.experiments.runner import CycleEvent, run_one
+from alecsys_net.experiments.spec import resolve
+from alecsys_net.telemetry import (
+    ArenaStatus,
+    CSStatus,
+    Recorder,
+    Status,
+    TelemetryObserver,
+    TelemetryPublisher,
+    WorkerStatus,
+    from_dict,
+    read_recording,
+    status_key,
+    to_json,
+)
+from alecsys_net.transport_memory import MemoryHub
+
+
+def small_config(cycles: int = 300) -> Any:
+    config = resolve("demo").configs[0]
+    return dataclasses.replace(config, phases=tuple(
+        dataclasses.replace(p, cycles=cycles) for p in config.phases))
+
+
+def sample_status(cycle: int = 7) -> Status:
+    return Status("r", "rp-ml1", "learn", False, cycle, cycle, 5, 10.0, 0.5, 100,
+                  [(20, 0.5, 30.0)], [CSStatus("global", 12.5, 1, 0, 2, False)],
+                  [WorkerStatus("global", 0, True, 0.1, 0.2)],
+                  ArenaStatus(100, 100, 10, 1.0, 2.0, 0.5, 3.0, 4.0, True),
+                  ["global: ###### ###### -> 000001  55.0"], 1.0)
+
+
+def test_status_round_trips_and_is_versioned() -> None:
+    s = sample_status()
+    data = encode(s)
+    assert len(data) < 600
+    assert decode(data, Status) == s
+    assert from_dict(__import__("json").loads(to_json(s))) == s
+    bad = data.replace(b"telemetry.status", b"telemetry.statuz")
+    with pytest.raises(DecodeError):
+        decode(bad, Status)
+    with pytest.raises(DecodeError):
+        from_dict({"run": "r"})
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+@dataclasses.dataclass
+class Event:
+    run_name: str = "r"
+    config_name: str = "c"
+    phase: str = "learn"
+    test: bool = False
+    phase_cycle: int = 0
+    action: int = 5
+    reward: float = 10.0
+    correct: bool = True
+    outcome: Any = None
+    agent: Any = None
+    world: Any = None
+
+
+def test_rate_limit_and_bins() -> None:
+    clock = FakeClock()
+    got: list[Status] = []
+    obs = TelemetryObserver("r", [got.append], rate_hz=10, clock=clock)
+    for i in range(1000):
+        clock.now = i * 0.001          # 1000 cycles in one second
+        obs(Event(phase_cycle=i, correct=i % 2 == 0))
+    assert 9 <= len(got) <= 11          # at most 10 Hz
+    assert got[-1].bins[-1][1] == 0.5 and got[-1].bins[-1][2] == 200.0
+    assert obs.cycle == 1000
+
+
+def test_publisher_never_blocks_and_drops_old() -> None:
+    release = threading.Event()
+    published: list[bytes] = []
+
+    class Stuck:
+        def publish(self, key: str, payload: bytes) -> None:
+            release.wait(5)
+            published.append(payload)
+
+    pub = TelemetryPublisher(Stuck(), "r")
+    for i in range(200):                # the transport is stuck: the caller is not
+        pub(sample_status(i))
+    assert pub.dropped >= 198
+    release.set()
+    pub.close()
+    assert decode(published[-1], Status).cycle == 199
+
+
+def test_run_with_observer_records_and_publishes(tmp_path: Path) -> None:
+    config = small_config(150)
+    plain = run_one(config, 0, 1)
+    hub = MemoryHub()
+    with hub.transport() as tx, hub.transport() as rx:
+        sub = rx.subscribe(status_key("demo-x"))
+        pub = TelemetryPublisher(tx, "demo-x")
+        rec = Recorder(tmp_path / "telemetry.jsonl", rate_hz=1000)
+        events: list[CycleEvent] = []
+        obs = TelemetryObserver("demo-x", [pub, rec], rate_hz=1000, rules_every=0.0)
+        result = run_one(config, 0, 1, observer=lambda e: (events.append(e), obs(e)))
+        pub.close()
+        rec.close()
+        assert result.P == plain.P and result.curve == plain.curve   # unchanged by telemetry
+        assert len(events) == 300
+        sample = sub.recv(timeout=5)
+        assert sample is not None
+        status = decode(sample.payload, Status)
+        assert status.cs[0].name == "global" and status.arena is not None
+    recorded = list(read_recording(tmp_path / "telemetry.jsonl"))
+    assert recorded and recorded[-1].cycle <= 300
+    assert len(recorded[-1].rules) == 10 and "->" in recorded[-1].rules[0]
+    (tmp_path / "telemetry.jsonl").open("a").write("garbage\n{\"run\": 1}\n")
+    assert len(list(read_recording(tmp_path / "telemetry.jsonl"))) == len(recorded)

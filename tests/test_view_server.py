@@ -1,0 +1,147 @@
+"""The view server (issue 9): statuses reach browsers; malformed websocket messages are
+ignored; a client that never reads does not hold up the others; replay pauses."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import threading
+import urllib.request
+from typing import Any
+
+from aiohttp import WSMsgType
+from aiohttp.test_utils import TestClient, TestServer
+from test_telemetry import sample_status
+
+from alecsys_net.codec import encode
+from alecsys_net.telemetry import TelemetryPublisher
+from alecsys_net.transport_memory import MemoryHub
+from alecsys_net.view.server import QUEUE, Hub, ViewServer, _control, make_app, subscribe
+
+
+async def _next(ws: Any, kind: str, timeout: float = 5.0) -> dict[str, Any]:
+    while True:
+        msg = await ws.receive(timeout=timeout)
+        assert msg.type == WSMsgType.TEXT, msg
+        data: dict[str, Any] = json.loads(msg.data)
+        if data["type"] == kind:
+            return data
+
+
+def _run(coro: Any) -> Any:
+    return asyncio.run(coro)
+
+
+def test_status_arrives_and_malformed_is_ignored() -> None:
+    async def main() -> None:
+        hub = Hub()
+        async with TestClient(TestServer(make_app(hub, "r"))) as client:
+            hub.loop = asyncio.get_running_loop()
+            page = await client.get("/")
+            assert page.status == 200 and "cycle" in await page.text()
+            assert (await client.get("/static/app.js")).status == 200
+            ws = await client.ws_connect("/ws")
+            assert (await _next(ws, "hello"))["run"] == "r"
+            for bad in ("not json", "[1,2]", '{"type": "control", "speed": "fast"}',
+                        '{"type": "shutdown"}', "x" * 10000):
+                await ws.send_str(bad)
+            await ws.send_bytes(b"\x00\x01")
+            hub.put_bytes(b"garbage")
+            hub.put_bytes(encode(sample_status(42)))
+            status = await _next(ws, "status")
+            assert status["status"]["cycle"] == 42
+            health = await (await client.get("/health")).json()
+            assert health["rejected"] >= 1 and health["received"] == 1
+            await ws.close()
+            # the server still serves a new client after all that
+            ws2 = await client.ws_connect("/ws")
+            await _next(ws2, "hello")
+            assert (await _next(ws2, "status"))["status"]["cycle"] == 42
+            await ws2.close()
+    _run(main())
+
+
+def test_control_validation() -> None:
+    assert _control('{"type": "control", "paused": true, "speed": 4}') == {
+        "type": "control", "paused": True, "speed": 4.0}
+    assert _control('{"type": "control", "speed": 1000}') is None
+    assert _control('{"type": "control", "paused": 1}') is None
+    assert _control('{"type": "ping"}') == {"type": "ping"}
+    assert _control("null") is None
+
+
+def test_a_client_that_never_reads_does_not_block_others() -> None:
+    async def main() -> None:
+        hub = Hub()
+        async with TestClient(TestServer(make_app(hub, "r"))) as client:
+            stuck = await client.ws_connect("/ws")      # never reads
+            good = await client.ws_connect("/ws")
+            await _next(good, "hello")
+            big = sample_status(0)
+            for i in range(2000):                       # far beyond the queue and buffers
+                hub.put(type(big)(**{**{f: getattr(big, f) for f in big.__slots__},
+                                     "cycle": i, "rules": ["r" * 200] * 10}))
+                if i % 100 == 0:
+                    await asyncio.sleep(0)
+            last = -1
+            while last < 1999:
+                last = (await _next(good, "status"))["status"]["cycle"]
+            assert all(c.queue.qsize() <= QUEUE for c in hub.clients)
+            assert any(c.dropped > 0 for c in hub.clients)
+            await good.close()
+            await stuck.close()
+    _run(main())
+
+
+def test_replay_pause_and_speed() -> None:
+    statuses = [sample_status(i) for i in range(5)]
+    statuses = [type(s)(**{**{f: getattr(s, f) for f in s.__slots__}, "wall": i * 0.05})
+                for i, s in enumerate(statuses)]
+
+    async def main() -> None:
+        async with TestClient(TestServer(make_app(Hub(), "r", statuses, "replay"))) as client:
+            ws = await client.ws_connect("/ws")
+            assert (await _next(ws, "hello"))["source"] == "replay"
+            assert (await _next(ws, "status"))["status"]["cycle"] == 0
+            await ws.send_str('{"type": "control", "paused": true}')
+            await asyncio.sleep(0.3)
+            # paused: at most the status already in flight arrived
+            seen = []
+            while True:
+                try:
+                    msg = await ws.receive(timeout=0.2)
+                except TimeoutError:
+                    break
+                seen.append(json.loads(msg.data)["status"]["cycle"])
+            assert len(seen) <= 2
+            await ws.send_str('{"type": "control", "paused": false, "speed": 16}')
+            await _next(ws, "end")
+            await ws.close()
+    _run(main())
+
+
+def test_view_server_thread_and_subscription() -> None:
+    hub = MemoryHub()
+    stop = threading.Event()
+    with hub.transport() as tx, hub.transport() as rx:
+        server = ViewServer("demo").start()
+        try:
+            threads = subscribe(rx, "demo", server.hub, stop)
+            pub = TelemetryPublisher(tx, "demo-r0")
+            for _ in range(100):
+                pub(sample_status(5))
+                with urllib.request.urlopen(server.url + "health", timeout=5) as r:
+                    if json.load(r)["received"]:
+                        break
+                stop.wait(0.05)
+            pub.close()
+            with urllib.request.urlopen(server.url + "health", timeout=5) as r:
+                assert json.load(r)["received"] >= 1
+        finally:
+            stop.set()
+            for t in threads:
+                t.join(5)
+            server.close()
+    assert not server._thread.is_alive()
+
+
