@@ -90,7 +90,8 @@ class ICSParams:
     def from_mapping(cls, values: dict[str, Any], where: str = "params") -> ICSParams:
         """Build from a plain mapping (parsed YAML/JSON), naming unknown keys."""
         known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
+        unknown = sorted(str(k) for k in values if k not in known)  # keys from a file may
+        # be anything msgpack or YAML allows: name them, never crash on them
         if unknown:
             raise ConfigError(f"{where}: unknown parameter(s) {', '.join(unknown)}; "
                               f"known: {', '.join(sorted(known))}")
