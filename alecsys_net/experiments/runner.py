@@ -190,12 +190,16 @@ def _play_phase(config: RunConfig, index: int, seed: int, agent: Agent, world: W
         if phase.test:
             assert counter is not None
             counter.record(outcome)
+            if observer is not None:
+                observer(CycleEvent(config.name, config.name, phase.name, True, cycle,
+                                    left * 4 + right, reward, trainer.correct(outcome),
+                                    outcome, agent, world))
         else:
-            curve.append(trainer.correct(outcome))
-        if observer is not None:
-            observer(CycleEvent(config.name, config.name, phase.name, phase.test, cycle,
-                                left * 4 + right, reward, bool(trainer.correct(outcome)),
-                                outcome, agent, world))
+            ok = trainer.correct(outcome)
+            curve.append(ok)
+            if observer is not None:
+                observer(CycleEvent(config.name, config.name, phase.name, False, cycle,
+                                    left * 4 + right, reward, ok, outcome, agent, world))
     return world, sensors, curve, actions
 
 
