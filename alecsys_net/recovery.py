@@ -142,9 +142,10 @@ class RunResult:
 class CheckpointStore:
     """A run's checkpoint folder (see the module docstring for the layout)."""
 
-    def __init__(self, root: str | Path) -> None:
+    def __init__(self, root: str | Path, create: bool = True) -> None:
         self.root = Path(root)
-        self.root.mkdir(parents=True, exist_ok=True)
+        if create:
+            self.root.mkdir(parents=True, exist_ok=True)
 
     def write_meta(self, meta: dict[str, Any]) -> None:
         _atomic_write(self.root / "run.json", json.dumps(meta, indent=1).encode())

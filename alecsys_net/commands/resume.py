@@ -62,7 +62,7 @@ def run_recovering(args: argparse.Namespace, params: Any) -> int:
 def resume(args: argparse.Namespace) -> int:
     from alecsys_net.recovery import CheckpointStore
 
-    store = CheckpointStore(args.dir)
+    store = CheckpointStore(args.dir, create=False)
     meta = store.read_meta()
     if set(meta) != _META_KEYS or meta["task"] != "mux":
         raise CliError(f"{args.dir}/run.json: expected a mux run with keys {sorted(_META_KEYS)}")
