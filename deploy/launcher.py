@@ -246,7 +246,7 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
             recorder = Recorder((out or fleet.output) / RECORDING) if telemetry else None
             observer = TelemetryObserver(
                 run, [s for s in (publisher, recorder) if s is not None] + list(sinks),
-                workers=lambda: _workers(commands, [local, *spawners.values()])) \
+                workers=lambda: _workers(local)) \
                 if telemetry else None
             try:
                 result = run_one(config, rep, base_seed, engine, curve_bin,
@@ -269,17 +269,14 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
     return result, timing
 
 
-def _workers(commands: dict[str, list[str]], spawners: list[Spawner]) -> list[WorkerStatus]:
-    """Every worker process of the run, alive unless its spawner saw it exit."""
-    dead: set[str] = set()
-    for spawner in spawners:
-        with contextlib.suppress(Exception):
-            dead.update(role for role, _, _ in spawner.exited())
+def _workers(local: LocalSpawner) -> list[WorkerStatus]:
+    """Every locally started worker, alive unless it exited (remote hosts' workers are not
+    polled: that would be a network request per status)."""
     out = []
-    for role in commands:
+    for role, proc in list(local.procs.items()):
         if role.startswith("worker."):
             _, cs, index = role.split(".")
-            out.append(WorkerStatus(cs, int(index), role not in dead))
+            out.append(WorkerStatus(cs, int(index), proc.poll() is None))
     return out
 
 
