@@ -52,6 +52,8 @@ def population_from_dict(d: Any, where: str) -> Population:
             got = len(raw) if isinstance(raw, bytes) else type(raw).__name__
             raise PopulationFileError(f"{where}: array {name} should hold {size} bytes, got {got}")
         values[name] = np.frombuffer(raw, dtype=dtype).copy()
+        if dtype == "float64" and not np.isfinite(values[name]).all():
+            raise PopulationFileError(f"{where}: array {name} holds NaN or infinite values")
     return Population(k, **values)
 
 

@@ -197,6 +197,15 @@ test_codec_envelopes, test_codec_envelopes_slow = properties("codec", envelopes(
 test_codec_mutated, test_codec_mutated_slow = properties("codec", mutated(VALID), _decode)
 
 
+def test_population_with_nan_strength_is_refused() -> None:
+    doc = population_to_dict(_POP)
+    strength = np.frombuffer(doc["arrays"]["strength"]).copy()
+    strength[3] = np.nan
+    doc["arrays"]["strength"] = strength.tobytes()
+    with pytest.raises(PopulationFileError, match="array strength holds NaN or infinite"):
+        population_from_dict(doc, "x")
+
+
 def test_codec_refuses_oversized_payloads() -> None:
     big = encode(wire.ErrorMsg(1, 0, "x" * 5000))
     with pytest.raises(DecodeError, match=r"payload of \d+ bytes exceeds the limit of 4096"):
