@@ -43,9 +43,10 @@ def status_key(run: str) -> str:
 class CSStatus:
     name: str
     energy: float | None
-    ga_rounds: int
-    mutespec_rounds: int
-    cover_rounds: int
+    ga_rounds: int | None
+    """None when the CS lives in another process (a launched fleet's coordinator)."""
+    mutespec_rounds: int | None
+    cover_rounds: int | None
     frozen: bool
 
 
@@ -212,9 +213,9 @@ def _cs_status(name: str, cs: Any) -> CSStatus:
     energy = None
     with contextlib.suppress(Exception):
         energy = float(cs.energy)
-    return CSStatus(name, energy, getattr(state, "ga_rounds", 0),
-                    getattr(state, "mutespec_rounds", 0), getattr(state, "cover_rounds", 0),
-                    bool(getattr(cs, "frozen", False)))
+    return CSStatus(name, energy, getattr(state, "ga_rounds", None),
+                    getattr(state, "mutespec_rounds", None),
+                    getattr(state, "cover_rounds", None), bool(getattr(cs, "frozen", False)))
 
 
 def _backend_workers(members: list[tuple[str, Any]]) -> list[WorkerStatus]:
@@ -253,6 +254,36 @@ def _strongest(members: list[tuple[str, Any]], n: int = 10) -> list[str]:
         except Exception:  # telemetry must never stop a run
             return []
     return []
+
+
+class RobotTelemetry:
+    """The robot experiment's observer (`robot_bridge.experiment.run_once(observer=...)`):
+    light intensity and the average reward over the last `BIN` cycles (Figs. 17-19)."""
+
+    def __init__(self, run: str, sinks: list[Sink], rate_hz: float = 10.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.run, self.sinks, self.interval, self.clock = run, sinks, 1.0 / rate_hz, clock
+        self.rewards: deque[float] = deque(maxlen=BIN)
+        self.recent: deque[bool] = deque(maxlen=100)
+        self.bins: deque[tuple[int, float, float]] = deque(maxlen=30)
+        self._next = 0.0
+
+    def __call__(self, cycle: int, intensity: float, reward: float) -> None:
+        self.rewards.append(reward)
+        self.recent.append(reward > 0)
+        if cycle % BIN == 0:
+            ok = sum(r > 0 for r in self.rewards) / len(self.rewards)
+            self.bins.append((cycle, ok, round(sum(self.rewards), 3)))
+        now = self.clock()
+        if now < self._next:
+            return
+        self._next = now + self.interval
+        status = Status(self.run, "robot", "learn", False, cycle, cycle, -1, reward,
+                        sum(self.recent) / len(self.recent), len(self.recent),
+                        list(self.bins), [], [], None, [], time.time(), intensity,
+                        sum(self.rewards) / len(self.rewards))
+        for sink in self.sinks:
+            sink(status)
 
 
 class TelemetryPublisher:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -78,8 +78,10 @@ def condition(lesion: str, cycles: int = CYCLES) -> tuple[Any, int | None]:
 
 
 def run_once(link: RobotLink, trainer_name: str, seed: int, cycles: int, lesion: str,
-             lamp_move: int | None) -> RunTrace:
-    """Learn on `link` for `cycles` cycles: sense -> propose -> move -> judge -> reinforce."""
+             lamp_move: int | None,
+             observer: Callable[[int, float, float], None] | None = None) -> RunTrace:
+    """Learn on `link` for `cycles` cycles: sense -> propose -> move -> judge -> reinforce.
+    ``observer(cycle, intensity, reward)`` (telemetry.RobotTelemetry) sees every cycle."""
     learner = RobotLearner(seed)
     trainer = make_trainer(trainer_name)
     trace = RunTrace(lesion, trainer_name, seed, [], [], [], lamp_move)
@@ -94,18 +96,22 @@ def run_once(link: RobotLink, trainer_name: str, seed: int, cycles: int, lesion:
             trace.intensity.append(sensors.front_intensity)
             trace.reward.append(reward)
             trace.distance.append(link.truth().distance)
+            if observer is not None:
+                observer(len(trace.reward), float(sensors.front_intensity), float(reward))
     finally:
         learner.close()
     return trace
 
 
-def run_local(lesion: str, trainer: str, seed: int, cycles: int = CYCLES) -> RunTrace:
+def run_local(lesion: str, trainer: str, seed: int, cycles: int = CYCLES,
+              observer: Callable[[int, float, float], None] | None = None) -> RunTrace:
     cfg, move = condition(lesion, cycles)
-    return run_once(LocalRobot(RobotModel(cfg)), trainer, seed, cycles, lesion, move)
+    return run_once(LocalRobot(RobotModel(cfg)), trainer, seed, cycles, lesion, move, observer)
 
 
 def run_serial(lesion: str, trainer: str, seed: int, cycles: int = CYCLES,
-               log: Path | None = None) -> RunTrace:
+               log: Path | None = None,
+               observer: Callable[[int, float, float], None] | None = None) -> RunTrace:
     """The real chain: a bench-robot process on a new pseudo-terminal, the bridge on it."""
     from alecsys_net.testing import ProcessGroup
 
@@ -117,7 +123,7 @@ def run_serial(lesion: str, trainer: str, seed: int, cycles: int = CYCLES,
         proc = group.spawn("robot_bridge.bench_robot", *args)
         path = group.wait_for_line(proc, r"^PORT ").split(maxsplit=1)[1]
         with RobotBridge(path, log=log) as bridge:
-            return run_once(bridge, trainer, seed, cycles, lesion, move)
+            return run_once(bridge, trainer, seed, cycles, lesion, move, observer)
 
 
 def summarise(traces: Sequence[RunTrace]) -> dict[str, Any]:
@@ -283,21 +289,28 @@ def run_cli(args: argparse.Namespace) -> int:
     out = Path(args.out or "out/robot")
     serial = bool(getattr(args, "serial", False))
     docs = []
+    from alecsys_net.telemetry import RECORDING, Recorder, RobotTelemetry
+
+    (out / RECORDING).unlink(missing_ok=True)
+    recorder = Recorder(out / RECORDING)    # for `alecsys view --replay` (Figs. 17-19)
     for lesion in lesions:
         for trainer in trainers:
             traces = []
             for i in range(runs):
+                observer = RobotTelemetry(f"robot-{lesion}-{trainer}-{base + i}", [recorder])
                 if serial:
                     log = out / "logs" / f"{lesion}-{trainer}-{base + i}.jsonl"
                     log.parent.mkdir(parents=True, exist_ok=True)
                     log.unlink(missing_ok=True)
-                    traces.append(run_serial(lesion, trainer, base + i, cycles, log))
+                    traces.append(run_serial(lesion, trainer, base + i, cycles, log,
+                                             observer))
                 else:
-                    traces.append(run_local(lesion, trainer, base + i, cycles))
+                    traces.append(run_local(lesion, trainer, base + i, cycles, observer))
             docs.append(save(out, traces))
             print(f"{lesion} / {trainer}: intensity {docs[-1]['final_intensity_mean']:.1f}, "
                   f"reached {docs[-1]['reached_fraction']:.2f}", file=sys.stderr)
         plots(out, lesion, load_all(out))
+    recorder.close()
     (out / "summary.md").write_text(summary_table(load_all(out)))
     public = [{k: d[k] for k in ("lesion", "trainer", "runs", "final_intensity_mean",
                                  "final_intensity_std", "reached_fraction")} for d in docs]

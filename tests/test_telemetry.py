@@ -133,3 +133,25 @@ def test_run_with_observer_records_and_publishes(tmp_path: Path) -> None:
     assert len(recorded[-1].rules) == 10 and "->" in recorded[-1].rules[0]
     (tmp_path / "telemetry.jsonl").open("a").write("garbage\n{\"run\": 1}\n")
     assert len(list(read_recording(tmp_path / "telemetry.jsonl"))) == len(recorded)
+
+
+def test_robot_telemetry_reports_intensity_and_average_reward() -> None:
+    from alecsys_net.telemetry import RobotTelemetry
+    from robot_bridge.bridge import LocalRobot
+    from robot_bridge.experiment import condition, run_once
+    from robot_bridge.robot_model import RobotModel
+
+    got: list[Status] = []
+    clock = FakeClock()
+    obs = RobotTelemetry("robot-x", [got.append], clock=clock)
+
+    def observe(cycle: int, intensity: float, reward: float) -> None:
+        clock.now = cycle * 0.01               # 100 cycles per simulated second
+        obs(cycle, intensity, reward)
+
+    cfg, move = condition("none", 200)
+    run_once(LocalRobot(RobotModel(cfg)), "intention", 1, 200, "none", move, observe)
+    assert 15 <= len(got) <= 21
+    last = decode(encode(got[-1]), Status)
+    assert last.intensity is not None and 0 <= last.intensity <= 255
+    assert last.avg_reward is not None and last.bins and last.arena is None

@@ -42,7 +42,7 @@ function show(s) {
   const cs = $("cs").tBodies[0]; cs.innerHTML = "";
   for (const c of s.cs) {
     const r = cs.insertRow();
-    for (const v of [c.name, fix(c.energy, 1), c.ga_rounds, c.mutespec_rounds, c.cover_rounds, c.frozen ? "yes" : "no"]) r.insertCell().textContent = v;
+    for (const v of [c.name, fix(c.energy, 1), c.ga_rounds ?? "-", c.mutespec_rounds ?? "-", c.cover_rounds ?? "-", c.frozen ? "yes" : "no"]) r.insertCell().textContent = v;
   }
   const wk = $("workers").tBodies[0]; wk.innerHTML = "";
   for (const w of s.workers) {
