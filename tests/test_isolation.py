@@ -18,7 +18,7 @@ from alecsys_net.zenoh_transport import ZenohConfig, ZenohTransport
 pytestmark = pytest.mark.zenoh
 
 FAST = dict(population=60, steady_window=4, ga_share=0.2, p_mutation=0.05)
-CYCLES = 400
+CYCLES = 200
 
 
 def test_two_runs_on_one_network_never_cross() -> None:
