@@ -17,6 +17,7 @@ from alecsys_net.errors import AlecsysError
 # callable `(argparse.Namespace) -> int`.
 REGISTRARS: tuple[str, ...] = (
     "alecsys_net.commands.mux",
+    "alecsys_net.commands.resume",
     "alecsys_net.commands.experiment",
     "world.cli",
     "workers.cli",

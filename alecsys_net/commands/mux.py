@@ -38,9 +38,6 @@ def register(subparsers: Any) -> None:
     p.add_argument("--kill-worker", metavar="CYCLE:INDEX", default=None,
                    help="fault injection for tests: SIGKILL worker INDEX before CYCLE")
     p.set_defaults(handler=run)
-    from alecsys_net.commands import resume
-
-    resume.register(subparsers)
 
 
 def run(args: argparse.Namespace) -> int:
