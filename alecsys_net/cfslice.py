@@ -170,19 +170,20 @@ class CFSlice:
             for row in taxed.tolist():
                 strength[row] = strength.item(row) * factor
             self._strength_changed_scalar(touched + taxed.tolist())
-        else:
+        else:  # two passes, each over distinct rows: no np.unique on the hot path
+            self._strength_changed(np.array(touched, np.intp))
             if taxed.size:
                 strength[taxed] *= 1.0 - p.bid_tax
-            self._strength_changed(np.concatenate([np.array(touched, np.intp), taxed]))
+                self._strength_changed(taxed)
 
     def _strength_changed(self, rows: np.ndarray) -> None:
-        """Update the exact energy and the active set for the rows whose strength changed."""
+        """Update the exact energy and the active set for the (distinct) rows whose strength
+        changed."""
         pop = self.pop
         if rows.size * 4 > len(pop):
             self.fixed = self._fixed(pop.strength)
             self.energy_fx = int(self.fixed.sum())
         else:
-            rows = np.unique(rows)
             new = self._fixed(pop.strength[rows])
             self.energy_fx += int((new - self.fixed[rows]).sum())
             self.fixed[rows] = new

@@ -163,3 +163,10 @@ def test_six_multiplexer_learns() -> None:
         window = np.convolve(correct, np.ones(1000) / 1000, mode="valid")
         reached += bool((window >= 0.95).any())
     assert reached >= 4
+
+
+def test_vector_and_scalar_paths_agree() -> None:
+    """General rules trigger ~100 at a time: one partition takes the vectorised bid and credit
+    paths, seven partitions the scalar ones (<= 48 rows); the runs must be identical."""
+    general = {**FAST, "population": 400, "p_dont_care": 0.8}
+    assert run_sha(9, 1, **general) == run_sha(9, 7, **general)
