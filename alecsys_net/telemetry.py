@@ -8,6 +8,10 @@ background thread with a one-slot mailbox: a slow network drops statuses, never 
 `Recorder` (JSON lines in the run's output folder, for `alecsys view --replay`) and any
 callable (the in-process view server).  The ten strongest rules cost a population gather, so
 they are refreshed only every `rules_every` seconds.
+
+A launched fleet's classifier systems live in their coordinator processes: each publishes a
+`CSTelemetry` (`CoordinatorTelemetry`, key ``alecsys/<run>/telemetry/cs/<cs>``), which the
+launcher (`CSFeed`) and the view server (`CSCache`) merge into the run's statuses (`merge_cs`).
 """
 
 from __future__ import annotations
@@ -35,8 +39,23 @@ BIN = 20
 """Cycles per point of the learning curve and of the reward curve (the paper's figures)."""
 
 
+CS_TELEMETRY_VERSION = 1
+STALE = 5.0
+"""Seconds after which a coordinator's worker alive flags are no longer trusted alone."""
+
+
 def status_key(run: str) -> str:
     return f"alecsys/{run}/telemetry/status"
+
+
+def cs_status_key(run: str, cs: str) -> str:
+    """Where a launched fleet's coordinator publishes its classifier system's `CSTelemetry`."""
+    return f"alecsys/{run}/telemetry/cs/{cs}"
+
+
+def telemetry_keys(run: str) -> str:
+    """Every telemetry message of a run (the launcher's statuses and its coordinators')."""
+    return f"alecsys/{run}/telemetry/**"
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,6 +122,163 @@ class Status:
     avg_reward: float | None = None
 
 
+@message("telemetry.cs", version=CS_TELEMETRY_VERSION)
+@dataclass(frozen=True, slots=True)
+class CSTelemetry:
+    """One classifier system's status as its own coordinator process sees it (a launched
+    fleet): published on `cs_status_key` at most a few times per second, merged by the
+    launcher and the view server into the run's `Status` (`merge_cs`)."""
+
+    run: str
+    cycle: int
+    """The classifier system's own cycle counter (cs.state.cycle)."""
+    cs: CSStatus
+    workers: list[WorkerStatus]
+    """Alive from the workers' liveliness tokens, compute / communication split over the
+    cycles since the previous message (`DistributedBackend.timing`)."""
+    rules: list[str]
+    """The ten strongest rules (refreshed at most every 2 s; [] until the first gather)."""
+    wall: float
+
+
+def merge_cs(status: Status, remote: list[tuple[CSTelemetry, float]], now: float) -> Status:
+    """The status with each coordinator's CS row, worker rows and rules filled in.
+
+    `remote` holds (message, receive time).  CS fields and timings are the coordinator's last
+    ones (an idle classifier system's values stay true); a worker is alive when its coordinator
+    said so and the status's own row (the launcher polling the local process) does not say
+    otherwise; a coordinator silent for more than `STALE` seconds only keeps the status's own
+    alive flags.  Idempotent: merging twice gives the same status."""
+    mine = [(m, at) for m, at in remote if m.run == status.run]
+    if not mine:
+        return status
+    by_name = {m.cs.name: m for m, _ in mine}
+    cs = [by_name[c.name].cs if c.name in by_name else c for c in status.cs]
+    cs += [m.cs for m, _ in mine if m.cs.name not in {c.name for c in status.cs}]
+    own = {(w.cs, w.index): w for w in status.workers}
+    workers = [w for w in status.workers if w.cs not in by_name]
+    for m, at in mine:
+        fresh = now - at <= STALE
+        for w in m.workers:
+            local = own.get((w.cs, w.index))
+            alive = (w.alive if fresh or local is None else True) and \
+                (local is None or local.alive)
+            workers.append(dataclasses.replace(w, alive=alive))
+    rules = status.rules
+    if not rules:
+        rules = [r for c in cs if c.name in by_name for r in by_name[c.name].rules]
+    return dataclasses.replace(status, cs=cs, workers=workers, rules=rules)
+
+
+class CSCache:
+    """The latest `CSTelemetry` per (run, classifier system), with its receive time;
+    thread-safe."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+        self.clock = clock
+        self._latest: dict[tuple[str, str], tuple[CSTelemetry, float]] = {}
+        self._lock = threading.Lock()
+
+    def put(self, msg: CSTelemetry) -> None:
+        with self._lock:
+            self._latest[(msg.run, msg.cs.name)] = (msg, self.clock())
+
+    def merge(self, status: Status) -> Status:
+        with self._lock:
+            remote = list(self._latest.values())
+        return merge_cs(status, remote, self.clock())
+
+
+class CSFeed(CSCache):
+    """A `CSCache` fed by a subscription to a run's coordinators (`cs_status_key(run, "*")`)
+    on its own thread; bad payloads are counted and ignored."""
+
+    def __init__(self, transport: Any, run: str) -> None:
+        super().__init__()
+        self.rejected = 0
+        self._stop = threading.Event()
+        self._sub = transport.subscribe(cs_status_key(run, "*"), capacity=64)
+        self._thread = threading.Thread(target=self._pump, name="telemetry-cs", daemon=True)
+        self._thread.start()
+
+    def _pump(self) -> None:
+        try:
+            while not self._stop.is_set():
+                sample = self._sub.recv(timeout=0.2)
+                if sample is None:
+                    continue
+                try:
+                    self.put(decode(sample.payload, CSTelemetry))
+                except DecodeError:
+                    self.rejected += 1
+        except Exception:  # a closed transport ends the feed, never the run
+            return
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        with contextlib.suppress(Exception):
+            self._sub.close()
+
+
+class CoordinatorTelemetry:
+    """A coordinator's `CSTelemetry`, built between cycles (`after_cycle`, on the serving
+    thread) at most `rate_hz` times per second and handed to `sink` (a `TelemetryPublisher`:
+    never blocks).  Every `rules_every` seconds the ten strongest rules come from one
+    population gather of the backend (`backend.population()`, without the classifier system's
+    flush: the gather changes nothing, so the run is exactly the same; the pending credit of
+    the last cycle is not yet in the strengths shown)."""
+
+    def __init__(self, run: str, name: str, cs: Any, sink: Callable[[CSTelemetry], None],
+                 alive: Callable[[], set[int]] | None = None, rate_hz: float = 4.0,
+                 rules_every: float = 2.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.run, self.name, self.cs, self.sink, self.alive = run, name, cs, sink, alive
+        self.interval, self.rules_every, self.clock = 1.0 / rate_hz, rules_every, clock
+        self._next = 0.0
+        self._rules: list[str] = []
+        self._rules_at = -1e9
+        self._last = (0, 0, 0)
+        self._ms: tuple[float | None, float | None] = (None, None)
+        self.sent = 0
+        self.failed = 0
+
+    def after_cycle(self) -> None:
+        now = self.clock()
+        if now < self._next:
+            return
+        self._next = now + self.interval
+        try:
+            msg = self._build(now)
+        except Exception:  # telemetry must never stop a run
+            self.failed += 1
+            return
+        self.sink(msg)
+        self.sent += 1
+
+    def _build(self, now: float) -> CSTelemetry:
+        backend = getattr(self.cs, "backend", None)
+        if now - self._rules_at >= self.rules_every and backend is not None:
+            self._rules_at = now
+            self._rules = top_rules(self.name, backend.population())
+        workers: list[WorkerStatus] = []
+        timing = getattr(backend, "timing", None)
+        n_workers = getattr(getattr(backend, "topology", None), "workers", 0)
+        if timing is not None:
+            cycles = timing.cycles - self._last[0]
+            if cycles > 0:
+                compute = (timing.compute_max_ns - self._last[1]) / cycles / 1e6
+                total = (timing.backend_ns - self._last[2]) / cycles / 1e6
+                self._ms = (round(compute, 3), round(max(0.0, total - compute), 3))
+            self._last = (timing.cycles, timing.compute_max_ns, timing.backend_ns)
+        alive = self.alive() if self.alive is not None else set(range(n_workers))
+        for i in range(n_workers):
+            workers.append(WorkerStatus(self.name, i, i in alive, *self._ms))
+        state = self.cs.state
+        return CSTelemetry(self.run, int(state.cycle), _cs_status(self.name, self.cs),
+                           workers, list(self._rules), time.time())
+
+
 def to_json(status: Status) -> str:
     return json.dumps(dataclasses.asdict(status), separators=(",", ":"))
 
@@ -143,8 +319,11 @@ class TelemetryObserver:
     def __init__(self, run: str, sinks: list[Sink], rate_hz: float = 10.0, window: int = 100,
                  rules_every: float = 2.0,
                  workers: Callable[[], list[WorkerStatus]] | None = None,
+                 merge: Callable[[Status], Status] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.run, self.sinks, self.window = run, sinks, window
+        self.merge = merge
+        """Fills in what other processes know (a launched fleet's coordinators, `CSFeed`)."""
         self.interval = 1.0 / rate_hz
         self.rules_every = rules_every
         self.workers = workers
@@ -176,6 +355,8 @@ class TelemetryObserver:
                 return
             self._next = now + self.interval
             status = self._status(event, now)
+        if self.merge is not None:
+            status = self.merge(status)
         for sink in self.sinks:
             sink(status)
         self.sent += 1
@@ -237,20 +418,24 @@ def _backend_workers(members: list[tuple[str, Any]]) -> list[WorkerStatus]:
     return out
 
 
+def top_rules(name: str, pop: Any, n: int = 10) -> list[str]:
+    """The n strongest rules of a population in the paper's notation, strongest first."""
+    order = pop.strength.argsort()[::-1][:n]
+    out = []
+    for i in order:
+        rule = Rule(int(pop.care1[i]), int(pop.value1[i]), int(pop.care2[i]),
+                    int(pop.value2[i]), int(pop.action[i]))
+        out.append(f"{name}: {rule_to_str(rule, pop.k)}  {float(pop.strength[i]):.1f}")
+    return out
+
+
 def _strongest(members: list[tuple[str, Any]], n: int = 10) -> list[str]:
     """The n strongest rules of the first local classifier system (a population gather)."""
     for name, cs in members:
         if not hasattr(cs, "state"):
             continue  # a RemoteCS: the coordinator owns the population
         try:
-            pop = cs.population()
-            order = pop.strength.argsort()[::-1][:n]
-            out = []
-            for i in order:
-                rule = Rule(int(pop.care1[i]), int(pop.value1[i]), int(pop.care2[i]),
-                            int(pop.value2[i]), int(pop.action[i]))
-                out.append(f"{name}: {rule_to_str(rule, pop.k)}  {float(pop.strength[i]):.1f}")
-            return out
+            return top_rules(name, cs.population(), n)
         except Exception:  # telemetry must never stop a run
             return []
     return []
@@ -290,9 +475,9 @@ class TelemetryPublisher:
     """Publishes the latest Status from a background thread: a one-slot mailbox, so a slow
     or blocked network drops older statuses instead of stalling the caller."""
 
-    def __init__(self, transport: Any, run: str) -> None:
-        self.transport, self.key = transport, status_key(run)
-        self._slot: Status | None = None
+    def __init__(self, transport: Any, run: str, key: str | None = None) -> None:
+        self.transport, self.key = transport, key or status_key(run)
+        self._slot: Any = None
         self._cond = threading.Condition()
         self._closed = False
         self.dropped = 0
@@ -300,7 +485,8 @@ class TelemetryPublisher:
         self._thread = threading.Thread(target=self._pump, name="telemetry", daemon=True)
         self._thread.start()
 
-    def __call__(self, status: Status) -> None:
+    def __call__(self, status: Any) -> None:
+        """Any telemetry message (a Status, or a coordinator's CSTelemetry)."""
         with self._cond:
             if self._slot is not None:
                 self.dropped += 1

@@ -5,13 +5,20 @@ started (on any host), and serves the launcher's decide / reinforce / hash / sto
 ``alecsys/<run>/<cs>/service/call``, strictly in sequence order.  It holds a liveliness token
 once its subnet answered the probe, and exits (stopping its workers) when the launcher's token
 vanishes, on SIGTERM/SIGINT, or on a stop request.
+
+Between cycles (after a reinforce request, on the serving thread) it publishes its classifier
+system's `CSTelemetry` on ``alecsys/<run>/telemetry/cs/<cs>`` (at most 4 per second, through
+a one-slot mailbox that drops rather than waits; the ten strongest rules from a population
+gather at most every 2 s), which the launcher merges into the run's status for the live view.
 """
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import FrameType
 
@@ -19,6 +26,7 @@ from alecsys_net.classifier_system import ClassifierSystem
 from alecsys_net.codec import DecodeError, decode, encode
 from alecsys_net.distributed import DistributedBackend
 from alecsys_net.params import ICSParams
+from alecsys_net.telemetry import CoordinatorTelemetry, TelemetryPublisher, cs_status_key
 from alecsys_net.transport import Sample
 from deploy import keys
 from deploy.messages import (
@@ -52,9 +60,12 @@ class CoordinatorConfig:
 class CoordinatorService:
     """Serves one ClassifierSystem; requests arrive one at a time (one serving thread)."""
 
-    def __init__(self, cs: ClassifierSystem, stop: threading.Event) -> None:
+    def __init__(self, cs: ClassifierSystem, stop: threading.Event,
+                 after_cycle: Callable[[], None] | None = None) -> None:
         self.cs = cs
         self.stop = stop
+        self.after_cycle = after_cycle
+        """Called after each new reinforce request, between cycles (telemetry)."""
         self.seq = 0
         self.last_reply = encode(AckReply(0))
         self.bad = 0
@@ -75,6 +86,10 @@ class CoordinatorService:
             reply = encode(ErrorReply(req.seq, f"{type(exc).__name__}: {exc}"))
             self.stop.set()
         self.seq, self.last_reply = req.seq, reply
+        if self.after_cycle is not None and isinstance(req, ReinforceRequest) \
+                and not self.stop.is_set():
+            with contextlib.suppress(Exception):  # telemetry must never stop a run
+                self.after_cycle()
         return reply
 
     def _work(self, req: CoordinatorRequest) -> bytes:
@@ -111,9 +126,13 @@ def run_coordinator(cfg: CoordinatorConfig) -> int:
     stop_on_signals(stop)
     try:
         cs = ClassifierSystem(cfg.params, cfg.seed, backend)
-        service = CoordinatorService(cs, stop)
         zcfg = fleet_zenoh_config((cfg.listen,), (), cfg.low_latency)
         with ZenohTransport(zcfg) as transport:
+            publisher = TelemetryPublisher(transport, cfg.run, cs_status_key(cfg.run, cfg.cs))
+            watch = backend.transport.watch_liveliness(backend.keys.alive_all)
+            telemetry = CoordinatorTelemetry(cfg.run, cfg.cs, cs, publisher,
+                                             alive=lambda: _alive(watch.alive()))
+            service = CoordinatorService(cs, stop, telemetry.after_cycle)
             server = transport.serve(keys.cs_call(cfg.run, cfg.cs), service.handle)
             token = transport.declare_liveliness(keys.cs_ready(cfg.run, cfg.cs))
             try:
@@ -122,7 +141,19 @@ def run_coordinator(cfg: CoordinatorConfig) -> int:
             finally:
                 token.close()
                 server.close()
+                publisher.close()
+                watch.close()
     finally:
         backend.close()
     print(f"coordinator {cfg.cs}: {why}", file=sys.stderr, flush=True)
     return 0 if why in ("stopped", "launcher gone") else 1
+
+
+def _alive(tokens: set[str]) -> set[int]:
+    """Worker indexes whose liveliness token (``.../alive/<i>``) is held."""
+    out = set()
+    for key in tokens:
+        tail = key.rsplit("/", 1)[-1]
+        if tail.isdigit():
+            out.add(int(tail))
+    return out

@@ -36,6 +36,7 @@ from alecsys_net.experiments.spec import Experiment, RunConfig
 from alecsys_net.params import ICSParams
 from alecsys_net.telemetry import (
     RECORDING,
+    CSFeed,
     Recorder,
     Sink,
     TelemetryObserver,
@@ -244,9 +245,10 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
             engine = FleetEngine(transport, run, started)
             publisher = TelemetryPublisher(transport, run) if telemetry else None
             recorder = Recorder((out or fleet.output) / RECORDING) if telemetry else None
+            feed = CSFeed(transport, run) if telemetry else None  # the coordinators' CS status
             observer = TelemetryObserver(
                 run, [s for s in (publisher, recorder) if s is not None] + list(sinks),
-                workers=lambda: _workers(local)) \
+                workers=lambda: _workers(local), merge=feed.merge if feed else None) \
                 if telemetry else None
             try:
                 result = run_one(config, rep, base_seed, engine, curve_bin,
@@ -256,6 +258,8 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
             except Exception as err:
                 raise LaunchError(_explain(err, [local, *spawners.values()])) from err
             finally:
+                if feed is not None:
+                    feed.close()
                 if publisher is not None:
                     publisher.close()
                 if recorder is not None:

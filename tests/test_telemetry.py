@@ -155,3 +155,104 @@ def test_robot_telemetry_reports_intensity_and_average_reward() -> None:
     last = decode(encode(got[-1]), Status)
     assert last.intensity is not None and 0 <= last.intensity <= 255
     assert last.avg_reward is not None and last.bins and last.arena is None
+
+
+# -- a launched fleet's coordinators (CSTelemetry) --------------------------------------------
+
+def cs_message(run: str = "r", energy: float = 99.5, alive: bool = True) -> Any:
+    from alecsys_net.telemetry import CSTelemetry
+    return CSTelemetry(run, 40, CSStatus("global", energy, 3, 1, 2, False),
+                       [WorkerStatus("global", i, alive, 0.5, 1.5) for i in range(3)],
+                       ["global: ###### ###### -> 000001  55.0"], 2.0)
+
+
+def launcher_status() -> Status:
+    """What the launcher knows alone: no energy, no counters, no rules, process alive flags."""
+    return dataclasses.replace(
+        sample_status(), cs=[CSStatus("global", None, None, None, None, False)],
+        workers=[WorkerStatus("global", i, i != 1) for i in range(3)], rules=[])
+
+
+def test_cs_telemetry_round_trips_and_is_versioned() -> None:
+    from alecsys_net.telemetry import CSTelemetry, cs_status_key
+    msg = cs_message()
+    data = encode(msg)
+    assert len(data) < 400 and decode(data, CSTelemetry) == msg
+    with pytest.raises(DecodeError):
+        decode(data.replace(b"telemetry.cs", b"telemetry.cz"), CSTelemetry)
+    with pytest.raises(DecodeError):
+        decode(data, Status)
+    assert cs_status_key("run-r0", "global") == "alecsys/run-r0/telemetry/cs/global"
+
+
+def test_merge_fills_cs_rules_and_workers() -> None:
+    from alecsys_net.telemetry import STALE, CSCache, merge_cs
+    status = launcher_status()
+    merged = merge_cs(status, [(cs_message(), 10.0)], now=10.5)
+    assert merged.cs == [cs_message().cs]
+    assert merged.rules == cs_message().rules
+    assert [(w.index, w.alive, w.compute_ms, w.comm_ms) for w in merged.workers] == \
+        [(0, True, 0.5, 1.5), (1, False, 0.5, 1.5), (2, True, 0.5, 1.5)]   # launcher: 1 exited
+    assert merge_cs(merged, [(cs_message(), 10.0)], now=10.5) == merged   # idempotent
+    assert merge_cs(status, [(cs_message(run="other"), 10.0)], now=10.5) == status
+    # a coordinator that says its worker is gone wins over the launcher's process poll
+    dead = merge_cs(status, [(cs_message(alive=False), 10.0)], now=10.5)
+    assert not any(w.alive for w in dead.workers)
+    # a silent coordinator's alive flags are not trusted alone; its CS values stay
+    stale = merge_cs(status, [(cs_message(alive=False), 10.0)], now=10.0 + STALE + 1)
+    assert [w.alive for w in stale.workers] == [True, False, True]
+    assert stale.cs[0].energy == 99.5
+    # a status carrying its own rules keeps them; the cache merges the latest message
+    clock = FakeClock()
+    cache = CSCache(clock)
+    cache.put(cs_message(energy=1.0))
+    cache.put(cs_message(energy=2.0))
+    assert cache.merge(sample_status()).rules == sample_status().rules
+    assert cache.merge(launcher_status()).cs[0].energy == 2.0
+
+
+def test_coordinator_telemetry_rate_rules_and_exactness() -> None:
+    from alecsys_net.distributed import FleetTiming
+    from alecsys_net.inprocess import in_process_cs
+    from alecsys_net.params import ICSParams
+    from alecsys_net.telemetry import CoordinatorTelemetry, CSTelemetry
+
+    params = ICSParams(population=64)
+
+    def run(with_telemetry: bool) -> tuple[str, list[CSTelemetry], int]:
+        cs = in_process_cs(params, 5, 2)
+        gathers = [0]
+        inner = cs.backend.population
+
+        def counting() -> Any:
+            gathers[0] += 1
+            return inner()
+        cs.backend.population = counting  # type: ignore[method-assign]
+        cs.backend.timing = FleetTiming()  # type: ignore[attr-defined]
+        cs.backend.topology = type("T", (), {"workers": 2})()  # type: ignore[attr-defined]
+        got: list[CSTelemetry] = []
+        clock = FakeClock()
+        tel = CoordinatorTelemetry("r", "global", cs, got.append, alive=lambda: {0},
+                                   clock=clock)
+        for i in range(1000):
+            clock.now = i * 0.01                       # 10 simulated seconds
+            cs.decide([(i * 37) % 512])
+            cs.reinforce(10.0 if i % 3 == 0 else 0.0)
+            cs.backend.timing.cycles += 1              # type: ignore[attr-defined]
+            cs.backend.timing.compute_max_ns += 2_000_000   # type: ignore[attr-defined]
+            cs.backend.timing.backend_ns += 5_000_000       # type: ignore[attr-defined]
+            if with_telemetry:
+                tel.after_cycle()
+        n = gathers[0]
+        return cs.population().sha256(), got, n
+
+    plain, _, _ = run(False)
+    sha, got, gathers = run(True)
+    assert sha == plain                                 # the gathers change nothing
+    assert 38 <= len(got) <= 41                         # at most 4 per second
+    assert 5 <= gathers <= 6                            # rules at most every 2 s
+    last = decode(encode(got[-1]), CSTelemetry)
+    assert last.cycle > 950 and last.cs.energy is not None and last.cs.ga_rounds is not None
+    assert len(last.rules) == 10 and "->" in last.rules[0]
+    assert [(w.index, w.alive, w.compute_ms, w.comm_ms) for w in last.workers] == \
+        [(0, True, 2.0, 3.0), (1, False, 2.0, 3.0)]

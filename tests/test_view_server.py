@@ -4,6 +4,7 @@ ignored; a client that never reads does not hold up the others; replay pauses.""
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import threading
 import urllib.request
@@ -11,7 +12,7 @@ from typing import Any
 
 from aiohttp import WSMsgType
 from aiohttp.test_utils import TestClient, TestServer
-from test_telemetry import sample_status
+from test_telemetry import cs_message, launcher_status, sample_status
 
 from alecsys_net.codec import encode
 from alecsys_net.telemetry import TelemetryPublisher
@@ -58,6 +59,23 @@ def test_status_arrives_and_malformed_is_ignored() -> None:
             await _next(ws2, "hello")
             assert (await _next(ws2, "status"))["status"]["cycle"] == 42
             await ws2.close()
+    _run(main())
+
+
+def test_coordinator_status_is_merged_into_the_page_state() -> None:
+    async def main() -> None:
+        hub = Hub()
+        async with TestClient(TestServer(make_app(hub, "r"))) as client:
+            hub.loop = asyncio.get_running_loop()
+            ws = await client.ws_connect("/ws")
+            hub.put_bytes(encode(cs_message()))
+            hub.put_bytes(encode(launcher_status()))
+            status = (await _next(ws, "status"))["status"]
+            assert status["cs"][0]["energy"] == 99.5 and status["cs"][0]["ga_rounds"] == 3
+            assert status["rules"] == cs_message().rules
+            assert [w["alive"] for w in status["workers"]] == [True, False, True]
+            assert status["workers"][0]["compute_ms"] == 0.5
+            await ws.close()
     _run(main())
 
 
@@ -128,15 +146,22 @@ def test_view_server_thread_and_subscription() -> None:
         try:
             threads = subscribe(rx, "demo", server.hub, stop)
             pub = TelemetryPublisher(tx, "demo-r0")
+            cs_pub = TelemetryPublisher(tx, "demo-r0", "alecsys/demo-r0/telemetry/cs/global")
             for _ in range(100):
-                pub(sample_status(5))
+                cs_pub(cs_message("demo-r0"))
+                pub(dataclasses.replace(launcher_status(), run="demo-r0"))
                 with urllib.request.urlopen(server.url + "health", timeout=5) as r:
-                    if json.load(r)["received"]:
+                    if json.load(r)["received"] and server.hub.last and \
+                            '"energy":99.5' in server.hub.last.replace(" ", ""):
                         break
                 stop.wait(0.05)
             pub.close()
+            cs_pub.close()
             with urllib.request.urlopen(server.url + "health", timeout=5) as r:
-                assert json.load(r)["received"] >= 1
+                assert json.load(r)["received"] >= 2
+            assert server.hub.last is not None
+            last = json.loads(server.hub.last)["status"]
+            assert last["cs"][0]["energy"] == 99.5 and last["rules"]
         finally:
             stop.set()
             for t in threads:

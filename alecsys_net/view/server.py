@@ -20,7 +20,15 @@ from typing import Any
 from aiohttp import WSMsgType, web
 
 from alecsys_net.codec import DecodeError, decode
-from alecsys_net.telemetry import RECORDING, Status, read_recording, status_key, to_json
+from alecsys_net.telemetry import (
+    RECORDING,
+    CSCache,
+    CSTelemetry,
+    Status,
+    read_recording,
+    telemetry_keys,
+    to_json,
+)
 
 STATIC = Path(__file__).parent / "static"
 QUEUE = 64
@@ -62,10 +70,13 @@ class Hub:
         self.bins: dict[int, tuple[int, float, float]] = {}
         self.received = 0
         self.rejected = 0
+        self.cs = CSCache()
+        """The coordinators' CSTelemetry (a launched fleet), merged into every status."""
         self.loop: asyncio.AbstractEventLoop | None = None
 
     def put(self, status: Status) -> None:
         self.received += 1
+        status = self.cs.merge(status)
         for b in status.bins:
             self.bins[b[0]] = b
         if len(self.bins) > HISTORY:
@@ -76,11 +87,21 @@ class Hub:
         for c in list(self.clients):
             c.offer(text)
 
+    def put_cs(self, msg: CSTelemetry) -> None:
+        self.received += 1
+        self.cs.put(msg)
+
     def put_bytes(self, payload: bytes) -> None:
+        """A published Status or a coordinator's CSTelemetry; anything else is rejected."""
         try:
-            self.put(decode(payload, Status))
+            msg: Status | CSTelemetry = decode(payload, (Status, CSTelemetry))
         except DecodeError:
             self.rejected += 1
+            return
+        if isinstance(msg, CSTelemetry):
+            self.put_cs(msg)
+        else:
+            self.put(msg)
 
     def threadsafe(self) -> Callable[[Status], None]:
         """A sink for other threads (the in-process run): never blocks them."""
@@ -254,8 +275,9 @@ class ViewServer:
 
 def subscribe(transport: Any, run: str, hub: Hub, stop: threading.Event
               ) -> list[threading.Thread]:
-    """Threads moving the run's published statuses (also of its replications
-    ``<run>-r<i>``) from the transport into the hub, until `stop` is set."""
+    """Threads moving the run's telemetry (``alecsys/<run>/telemetry/**``: the statuses and
+    the coordinators' CS statuses, also of its replications ``<run>-r<i>``) from the
+    transport into the hub, until `stop` is set."""
     def pump(key_expr: str) -> None:
         try:
             with transport.subscribe(key_expr, capacity=256) as sub:
@@ -267,7 +289,7 @@ def subscribe(transport: Any, run: str, hub: Hub, stop: threading.Event
             return
 
     threads = [threading.Thread(target=pump, args=(k,), name="view-subscriber", daemon=True)
-               for k in (status_key(run), status_key(run + "-r$*"))]
+               for k in (telemetry_keys(run), telemetry_keys(run + "-r$*"))]
     for t in threads:
         t.start()
     return threads
