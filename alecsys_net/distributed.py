@@ -32,7 +32,7 @@ import socket
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TypeVar
 
 from alecsys_net.classifier_system import ClassifierSystem, CoordinatorState
@@ -103,12 +103,15 @@ class FleetTiming:
     """Per cycle, the longest time one worker spent in CFSlice.handle_cycle, summed."""
     compute_sum_ns: int = 0
     """Per cycle, all workers' time in handle_cycle, summed."""
+    compute_each_ns: dict[int, int] = field(default_factory=dict)
+    """Per worker index, its time in handle_cycle summed over the cycles: its load."""
     nominate_rounds: int = 0
     nominate_ns: int = 0
     """Wall time inside DistributedBackend.nominate (GA, mutespec and covering rounds)."""
 
     def reset(self) -> None:
         self.cycles = self.backend_ns = self.compute_max_ns = self.compute_sum_ns = 0
+        self.compute_each_ns = {}
         self.nominate_rounds = self.nominate_ns = 0
 
 
@@ -385,7 +388,9 @@ class DistributedBackend:
         t.cycles += 1
         t.backend_ns += time.perf_counter_ns() - started
         t.compute_max_ns += msg.compute_ns_max
-        t.compute_sum_ns += msg.compute_ns_sum
+        for index, ns in msg.compute_ns_each:
+            t.compute_sum_ns += ns
+            t.compute_each_ns[index] = t.compute_each_ns.get(index, 0) + ns
         return up
 
     def nominate(self, request: NominateRequest) -> Nominations:

@@ -28,7 +28,7 @@ from alecsys_net.exchange import (
 from alecsys_net.notation import Rule
 from alecsys_net.population import Population
 
-WIRE_VERSION = 1
+WIRE_VERSION = 2
 """Schema version of every message below; bump it when any of them changes."""
 
 RuleWire = tuple[int, int, int, int, int]
@@ -132,7 +132,8 @@ class UpMsg:
     size: int
     compute_ns_max: int
     """Longest time one worker of the subtree spent inside CFSlice.handle_cycle."""
-    compute_ns_sum: int
+    compute_ns_each: list[tuple[int, int]]
+    """(worker index, ns inside handle_cycle) for every worker of the subtree: per-worker load."""
     bad_payloads: int
     """Bad payloads the subtree's workers have dropped so far (cumulative)."""
 
@@ -296,9 +297,10 @@ def nominate_from_wire(m: NominateMsg) -> NominateRequest:
     return NominateRequest(m.cycle, credit_from_wire(m.credit), m.parents, m.weak)
 
 
-def up_to_wire(seq: int, up: CycleUp, compute_max: int, compute_sum: int, bad: int) -> UpMsg:
+def up_to_wire(seq: int, up: CycleUp, compute_max: int, compute_each: list[tuple[int, int]],
+               bad: int) -> UpMsg:
     return UpMsg(seq, up.cycle, [tuple(c) for c in up.candidates],  # type: ignore[misc]
-                 up.stats.energy_fx, up.stats.active, up.stats.size, compute_max, compute_sum,
+                 up.stats.energy_fx, up.stats.active, up.stats.size, compute_max, compute_each,
                  bad)
 
 

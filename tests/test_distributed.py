@@ -79,7 +79,7 @@ def test_wire_conversions_round_trip_bit_exactly() -> None:
                      (ChildSpec(4, 61, rule, rule, 3, True, False, 1 / 3, -1, 0),))
     assert cycle_from_wire(decode(encode(cycle_to_wire(1, down)), CycleMsg)) == down
     up = CycleUp(9, [Candidate(np.nextafter(1.0, 2.0), 3, 0.7, 5, 1)], SliceStats(2**50, 3, 4))
-    assert up_from_wire(decode(encode(up_to_wire(1, up, 5, 6, 7)))) == up
+    assert up_from_wire(decode(encode(up_to_wire(1, up, 5, [(0, 5), (1, 1)], 7)))) == up
     params = mux_params(2, **FAST)
     pop = random_population(params, 3, partition_gids(60, 2)[1])
     pop.strength[:] = np.random.default_rng(0).normal(10, 3, len(pop))

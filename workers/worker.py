@@ -271,7 +271,7 @@ class Worker:
             spent = time.perf_counter_ns() - started
         except Exception as err:
             self._fail(msg.seq, err)
-        worst, total, bad = spent, spent, self.bad_payloads
+        worst, each, bad = spent, [(self.index, spent)], self.bad_payloads
         if self._child_subs:
             parts: list[CycleUp] = [up]
             for child, sub in self._child_subs:
@@ -279,10 +279,10 @@ class Worker:
                 assert isinstance(answer, UpMsg)
                 parts.append(up_from_wire(answer))
                 worst = max(worst, answer.compute_ns_max)
-                total += answer.compute_ns_sum
+                each += answer.compute_ns_each
                 bad += answer.bad_payloads
             up = merge_ups(parts, self.cfg.params.message_list)
-        self.t.publish(self._up_key, encode(up_to_wire(msg.seq, up, worst, total, bad)))
+        self.t.publish(self._up_key, encode(up_to_wire(msg.seq, up, worst, each, bad)))
 
     def _nominate(self, msg: NominateMsg) -> None:
         try:
