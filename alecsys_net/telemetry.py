@@ -37,6 +37,8 @@ RECORDING = "telemetry.jsonl"
 """The recording's file name inside a run's output folder."""
 BIN = 20
 """Cycles per point of the learning curve and of the reward curve (the paper's figures)."""
+TRACE = 600
+"""Most points of a robot status's intensity trace (one default 600-cycle run, every cycle)."""
 
 
 CS_TELEMETRY_VERSION = 1
@@ -120,6 +122,11 @@ class Status:
     intensity: float | None = None
     """Robot bridge: light intensity (Figs. 17-19)."""
     avg_reward: float | None = None
+    """Robot bridge: mean reward over the last `BIN` cycles."""
+    intensity_trace: list[tuple[int, float]] | None = None
+    """Robot bridge: (cycle, light intensity) over the whole run so far, every cycle while
+    the run is short and at a doubling stride beyond `TRACE` points, so that every status is
+    complete on its own (a dropped or unrecorded status loses nothing)."""
 
 
 @message("telemetry.cs", version=CS_TELEMETRY_VERSION)
@@ -443,15 +450,25 @@ def _strongest(members: list[tuple[str, Any]], n: int = 10) -> list[str]:
 
 class RobotTelemetry:
     """The robot experiment's observer (`robot_bridge.experiment.run_once(observer=...)`):
-    light intensity and the average reward over the last `BIN` cycles (Figs. 17-19)."""
+    light intensity per cycle and the average reward over the last `BIN` cycles (Figs. 17-19).
+
+    Statuses go to the sinks at most `rate_hz` times per second; `finish()` sends the run's
+    last one whatever the rate.  Each status carries the run's whole intensity trace (at most
+    `TRACE` points) and its reward bins (at most `TRACE` bins), so the viewer can draw the
+    figures from any one of them.  Only reads what it is given: the run is unchanged."""
 
     def __init__(self, run: str, sinks: list[Sink], rate_hz: float = 10.0,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.run, self.sinks, self.interval, self.clock = run, sinks, 1.0 / rate_hz, clock
         self.rewards: deque[float] = deque(maxlen=BIN)
         self.recent: deque[bool] = deque(maxlen=100)
-        self.bins: deque[tuple[int, float, float]] = deque(maxlen=30)
+        self.bins: deque[tuple[int, float, float]] = deque(maxlen=TRACE)
+        self.trace: list[tuple[int, float]] = []
+        self._stride = 1
         self._next = 0.0
+        self._last: tuple[int, float, float] | None = None
+        self._sent_cycle = -1
+        self.sent = 0
 
     def __call__(self, cycle: int, intensity: float, reward: float) -> None:
         self.rewards.append(reward)
@@ -459,14 +476,34 @@ class RobotTelemetry:
         if cycle % BIN == 0:
             ok = sum(r > 0 for r in self.rewards) / len(self.rewards)
             self.bins.append((cycle, ok, round(sum(self.rewards), 3)))
+        if cycle % self._stride == 0:
+            self.trace.append((cycle, round(intensity, 2)))
+            if len(self.trace) > TRACE:
+                self._stride *= 2
+                self.trace = [p for p in self.trace if p[0] % self._stride == 0]
+        self._last = (cycle, intensity, reward)
         now = self.clock()
         if now < self._next:
             return
         self._next = now + self.interval
+        self._send()
+
+    def finish(self) -> None:
+        """The run's last status (if the rate limit held it back)."""
+        if self._last is not None and self._last[0] != self._sent_cycle:
+            self._send()
+
+    def _send(self) -> None:
+        assert self._last is not None
+        cycle, intensity, reward = self._last
+        trace = self.trace if self.trace and self.trace[-1][0] == cycle else \
+            [*self.trace, (cycle, round(intensity, 2))]
         status = Status(self.run, "robot", "learn", False, cycle, cycle, -1, reward,
                         sum(self.recent) / len(self.recent), len(self.recent),
                         list(self.bins), [], [], None, [], time.time(), intensity,
-                        sum(self.rewards) / len(self.rewards))
+                        sum(self.rewards) / len(self.rewards), list(trace))
+        self._sent_cycle = cycle
+        self.sent += 1
         for sink in self.sinks:
             sink(status)
 
@@ -516,7 +553,8 @@ class TelemetryPublisher:
 
 class Recorder:
     """Appends Statuses as JSON lines, at most `rate_hz` per second (a few per second is
-    enough to replay a run; the file stays small)."""
+    enough to replay a run; the file stays small; ``float("inf")``: every status, when the
+    caller limits the rate itself, as `RobotTelemetry` does)."""
 
     def __init__(self, path: Path, rate_hz: float = 5.0) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -37,6 +38,7 @@ REACH_DISTANCE = 40.0
 FINAL_WINDOW = 100
 REWARD_WINDOW = 20
 DEFAULT_RUNS = 10
+LINGER = 0.3
 
 
 @dataclass
@@ -264,6 +266,65 @@ def _fmt(value: float | None) -> str:
     return "-" if value is None else f"{value:.0f}"
 
 
+class _LiveTelemetry:
+    """`--run NAME [--listen EP] [--connect EP]`: the statuses also go out live on
+    ``alecsys/NAME/telemetry/status`` (`TelemetryPublisher`: a background thread with a
+    one-slot mailbox, so a slow network drops statuses, never cycles) for `alecsys view`."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.run: str | None = getattr(args, "run", None)
+        listen = tuple(getattr(args, "listen", None) or ())
+        connect = tuple(getattr(args, "connect", None) or ())
+        if self.run is None and (listen or connect):
+            raise CliError("--listen / --connect publish the robot telemetry live: "
+                           "give --run NAME too")
+        if self.run is not None and not self.run.replace("-", "").replace("_", "").isalnum():
+            raise CliError(f"--run must be letters, digits, - or _, got {self.run!r}")
+        self.transport: Any = None
+        self.publisher: Any = None
+        self.sinks: list[Callable[[Any], None]] = []
+        if self.run is None:
+            return
+        from alecsys_net.fleet_session import fleet_zenoh_config
+        from alecsys_net.telemetry import TelemetryPublisher, status_key
+        from alecsys_net.zenoh_transport import ZenohTransport
+
+        self.transport = ZenohTransport(fleet_zenoh_config(listen, connect, False))
+        self.publisher = TelemetryPublisher(self.transport, self.run)
+        self.sinks = [self.publisher]
+        print(f"robot telemetry: live on {status_key(self.run)}"
+              + (f" (listening on {', '.join(listen)})" if listen else ""), file=sys.stderr)
+
+    def close(self) -> None:
+        if self.publisher is not None:
+            self.publisher.close()
+            time.sleep(LINGER)   # the last status on its way before the session closes
+        if self.transport is not None:
+            self.transport.close()
+
+
+def _condition(out: Path, lesion: str, trainer: str, runs: int, base: int, cycles: int,
+               serial: bool, sinks: list[Callable[[Any], None]]) -> dict[str, Any]:
+    """The runs of one lesion and trainer, each observed by a RobotTelemetry."""
+    from alecsys_net.telemetry import RobotTelemetry
+
+    traces = []
+    for i in range(runs):
+        observer = RobotTelemetry(f"robot-{lesion}-{trainer}-{base + i}", sinks)
+        if serial:
+            log = out / "logs" / f"{lesion}-{trainer}-{base + i}.jsonl"
+            log.parent.mkdir(parents=True, exist_ok=True)
+            log.unlink(missing_ok=True)
+            traces.append(run_serial(lesion, trainer, base + i, cycles, log, observer))
+        else:
+            traces.append(run_local(lesion, trainer, base + i, cycles, observer))
+        observer.finish()
+    doc = save(out, traces)
+    print(f"{lesion} / {trainer}: intensity {doc['final_intensity_mean']:.1f}, "
+          f"reached {doc['reached_fraction']:.2f}", file=sys.stderr)
+    return doc
+
+
 def run_cli(args: argparse.Namespace) -> int:
     """The handler behind `alecsys experiment robot`."""
     lesions = list(LESIONS) if args.lesion in (None, "all") else [args.lesion]
@@ -289,28 +350,22 @@ def run_cli(args: argparse.Namespace) -> int:
     out = Path(args.out or "out/robot")
     serial = bool(getattr(args, "serial", False))
     docs = []
-    from alecsys_net.telemetry import RECORDING, Recorder, RobotTelemetry
+    from alecsys_net.telemetry import RECORDING, Recorder
 
+    live = _LiveTelemetry(args)
     (out / RECORDING).unlink(missing_ok=True)
-    recorder = Recorder(out / RECORDING)    # for `alecsys view --replay` (Figs. 17-19)
-    for lesion in lesions:
-        for trainer in trainers:
-            traces = []
-            for i in range(runs):
-                observer = RobotTelemetry(f"robot-{lesion}-{trainer}-{base + i}", [recorder])
-                if serial:
-                    log = out / "logs" / f"{lesion}-{trainer}-{base + i}.jsonl"
-                    log.parent.mkdir(parents=True, exist_ok=True)
-                    log.unlink(missing_ok=True)
-                    traces.append(run_serial(lesion, trainer, base + i, cycles, log,
-                                             observer))
-                else:
-                    traces.append(run_local(lesion, trainer, base + i, cycles, observer))
-            docs.append(save(out, traces))
-            print(f"{lesion} / {trainer}: intensity {docs[-1]['final_intensity_mean']:.1f}, "
-                  f"reached {docs[-1]['reached_fraction']:.2f}", file=sys.stderr)
-        plots(out, lesion, load_all(out))
-    recorder.close()
+    # for `alecsys view --replay` (Figs. 17-19); RobotTelemetry limits the rate
+    recorder = Recorder(out / RECORDING, rate_hz=float("inf"))
+    sinks: list[Callable[[Any], None]] = [recorder, *live.sinks]
+    try:
+        for lesion in lesions:
+            for trainer in trainers:
+                docs.append(_condition(out, lesion, trainer, runs, base, cycles, serial,
+                                       sinks))
+            plots(out, lesion, load_all(out))
+    finally:
+        recorder.close()
+        live.close()
     (out / "summary.md").write_text(summary_table(load_all(out)))
     public = [{k: d[k] for k in ("lesion", "trainer", "runs", "final_intensity_mean",
                                  "final_intensity_std", "reached_fraction")} for d in docs]

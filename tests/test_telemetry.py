@@ -256,3 +256,21 @@ def test_coordinator_telemetry_rate_rules_and_exactness() -> None:
     assert len(last.rules) == 10 and "->" in last.rules[0]
     assert [(w.index, w.alive, w.compute_ms, w.comm_ms) for w in last.workers] == \
         [(0, True, 2.0, 3.0), (1, False, 2.0, 3.0)]
+
+
+def test_robot_trace_stays_bounded_and_finish_sends_the_last_cycle() -> None:
+    from alecsys_net.telemetry import TRACE, RobotTelemetry
+
+    got: list[Status] = []
+    obs = RobotTelemetry("robot-y", [got.append], clock=lambda: 0.0)   # one status, then held
+    for c in range(1, 2001):
+        obs(c, float(c % 256), 10.0 if c % 2 else -15.0)
+    assert len(got) == 1 and got[0].cycle == 1
+    obs.finish()
+    obs.finish()                                   # nothing new: nothing sent
+    assert len(got) == 2 and got[-1].cycle == 2000
+    trace = got[-1].intensity_trace
+    assert trace is not None and len(trace) <= TRACE + 1 and trace[-1] == (2000, 2000 % 256)
+    assert [c for c, _ in trace] == sorted({c for c, _ in trace})
+    assert len(got[-1].bins) == 100 and got[-1].avg_reward == pytest.approx(-2.5)
+    assert decode(encode(got[-1]), Status) == got[-1]

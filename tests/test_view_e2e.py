@@ -135,3 +135,44 @@ def test_live_view_and_replay_in_chromium(browser: Any, tmp_path: Path) -> None:
     finally:
         replay.close()
     assert (tmp_path / "replay.png").stat().st_size > 10_000
+
+
+def test_robot_replay_in_chromium(browser: Any, tmp_path: Path) -> None:
+    """A short robot study recorded in-process (`alecsys experiment robot ... --scale 0.5`),
+    replayed: the robot panel shows each run's light intensity and average reward, and its
+    figure (intensity per cycle, average reward per 20 cycles) advances run after run.  The
+    last frame goes to $ALECSYS_VIEW_ROBOT_SCREENSHOT when set (docs/view-robot-screenshot.png)."""
+    import argparse
+
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    from alecsys_net.commands import experiment
+
+    parser = argparse.ArgumentParser(prog="alecsys")
+    experiment.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["experiment", "robot", "--lesion", "none", "--trainer",
+                              "result", "--runs", "3", "--scale", "0.5", "--out",
+                              str(tmp_path), "--json"])
+    assert args.handler(args) == 0
+    statuses = load_replay(tmp_path)
+    assert statuses[-1].run == "robot-none-result-2" and statuses[-1].cycle == 300
+    replay = ViewServer("robot", replay=statuses).start()
+    try:
+        browser.get(replay.url)
+        wait = WebDriverWait(browser, 20, poll_frequency=0.05)
+        wait.until(lambda d: d.find_element("id", "robot").is_displayed())
+        wait.until(lambda d: d.find_element("id", "intensity").text.replace(".", "").isdigit())
+        first = (_canvas(browser, "robotcurve"), browser.find_element("id", "robotrun").text)
+        wait.until(lambda d: _canvas(d, "robotcurve") != first[0])
+        wait.until(lambda d: "end" in d.find_element("id", "ended").text)
+        assert browser.find_element("id", "robotrun").text == "robot-none-result-2"
+        assert _cycle(browser) == 300
+        assert 0 <= float(browser.find_element("id", "intensity").text) <= 255
+        assert browser.find_element("id", "avgreward").text != "-"
+        browser.save_screenshot(str(tmp_path / "robot.png"))
+        target = os.environ.get("ALECSYS_VIEW_ROBOT_SCREENSHOT")
+        if target:
+            browser.save_screenshot(target)
+    finally:
+        replay.close()
+    assert (tmp_path / "robot.png").stat().st_size > 10_000

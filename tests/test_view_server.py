@@ -3,13 +3,17 @@ ignored; a client that never reads does not hold up the others; replay pauses.""
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import dataclasses
 import json
 import threading
+import time
 import urllib.request
+from pathlib import Path
 from typing import Any
 
+import pytest
 from aiohttp import WSMsgType
 from aiohttp.test_utils import TestClient, TestServer
 from test_telemetry import cs_message, launcher_status, sample_status
@@ -170,3 +174,99 @@ def test_view_server_thread_and_subscription() -> None:
     assert not server._thread.is_alive()
 
 
+
+
+def _robot_statuses(cycles: int = 200) -> list[Any]:
+    """One robot run's statuses (a fake clock: 100 cycles per second, 10 statuses/s)."""
+    from alecsys_net.telemetry import RobotTelemetry
+    from robot_bridge.bridge import LocalRobot
+    from robot_bridge.experiment import condition, run_once
+    from robot_bridge.robot_model import RobotModel
+
+    got: list[Any] = []
+    now = [0.0]
+    obs = RobotTelemetry("robot-none-result-1", [got.append], clock=lambda: now[0])
+
+    def observe(cycle: int, intensity: float, reward: float) -> None:
+        now[0] = cycle * 0.01
+        obs(cycle, intensity, reward)
+
+    cfg, move = condition("none", cycles)
+    trace = run_once(LocalRobot(RobotModel(cfg)), "result", 1, cycles, "none", move, observe)
+    obs.finish()
+    assert got[-1].cycle == cycles and got[-1].intensity_trace is not None
+    assert [v for _, v in got[-1].intensity_trace] == [float(v) for v in trace.intensity]
+    return got
+
+
+def test_robot_status_carries_intensity_and_average_reward() -> None:
+    """A published robot status reaches the browser with its light intensity, the run's
+    intensity trace and the 20-cycle reward bins (the average reward of Figs. 17-19)."""
+    statuses = _robot_statuses()
+
+    async def main() -> None:
+        hub = Hub()
+        async with TestClient(TestServer(make_app(hub, "study"))) as client:
+            hub.loop = asyncio.get_running_loop()
+            ws = await client.ws_connect("/ws")
+            await _next(ws, "hello")
+            for s in statuses:
+                hub.put_bytes(encode(s))
+            seen = []
+            while not seen or seen[-1]["cycle"] < 200:
+                seen.append((await _next(ws, "status"))["status"])
+            last = seen[-1]
+            assert last["run"] == "robot-none-result-1" and 0 <= last["intensity"] <= 255
+            assert last["avg_reward"] == pytest.approx(statuses[-1].avg_reward)
+            assert len(last["intensity_trace"]) == 200 and len(last["bins"]) == 10
+            assert last["bins"][-1][2] / 20 == pytest.approx(last["avg_reward"], abs=1e-3)
+            assert [s["cycle"] for s in seen] == sorted(s["cycle"] for s in seen)
+            await ws.close()
+    _run(main())
+
+
+def test_robot_study_publishes_live_and_prints_the_same_json(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`alecsys experiment robot ... --run NAME --connect EP`: `alecsys view`'s subscription
+    receives the robot statuses over Zenoh; the JSON printed and the results are those of the
+    same study without publishing."""
+    from alecsys_net.commands import experiment
+    from alecsys_net.fleet_session import fleet_zenoh_config
+    from alecsys_net.testing import loopback_endpoint
+    from alecsys_net.zenoh_transport import ZenohTransport
+
+    parser = argparse.ArgumentParser(prog="alecsys")
+    experiment.register(parser.add_subparsers(dest="command", required=True))
+    common = ["experiment", "robot", "--lesion", "noise", "--trainer", "result", "--runs", "2",
+              "--scale", "0.2", "--json"]
+    args = parser.parse_args([*common, "--out", str(tmp_path / "plain")])
+    assert args.handler(args) == 0
+    plain = capsys.readouterr().out
+    ep = loopback_endpoint()
+    stop = threading.Event()
+    with ZenohTransport(fleet_zenoh_config((ep,), (), False)) as transport:
+        server = ViewServer("live-robot").start()
+        threads = subscribe(transport, "live-robot", server.hub, stop)
+        try:
+            time.sleep(0.5)          # the subscription declared before the study starts
+            args = parser.parse_args([*common, "--out", str(tmp_path / "live"), "--run",
+                                      "live-robot", "--connect", ep])
+            assert args.handler(args) == 0
+            for _ in range(50):
+                if server.hub.last and '"cycle":120' in server.hub.last.replace(" ", ""):
+                    break
+                time.sleep(0.1)
+            assert server.hub.received >= 2
+            assert server.hub.last is not None
+            last = json.loads(server.hub.last)["status"]
+            assert last["run"] == "robot-noise-result-1" and last["cycle"] == 120
+            assert last["intensity"] is not None and last["avg_reward"] is not None
+        finally:
+            stop.set()
+            for t in threads:
+                t.join(5)
+            server.close()
+    assert capsys.readouterr().out == plain
+    a = json.loads((tmp_path / "plain" / "robot-noise-result.json").read_text())
+    b = json.loads((tmp_path / "live" / "robot-noise-result.json").read_text())
+    assert a == b

@@ -24,6 +24,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--trainer", help="robot only: intention, result or both (default both)")
     p.add_argument("--serial", action="store_true", help="robot only: drive a bench-robot "
                    "process through the bridge and a pseudo-terminal instead of in-process")
+    p.add_argument("--run", help="robot only: also publish the telemetry live on "
+                   "alecsys/RUN/telemetry/status for `alecsys view --run RUN`")
+    p.add_argument("--listen", action="append", default=[], metavar="EP", help="robot only, "
+                   "with --run: Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:17600")
+    p.add_argument("--connect", action="append", default=[], metavar="EP", help="robot only, "
+                   "with --run: Zenoh endpoint to connect to")
     p.set_defaults(handler=run)
     d = subparsers.add_parser("demo", help="the main job: a short real experiment (Table 1's "
                               "ML=1 row against the peers) on worker processes over Zenoh")

@@ -37,6 +37,9 @@ MAX_IN = 4096
 """Largest message accepted from a browser (bytes)."""
 HISTORY = 5000
 """Curve bins kept for clients that connect late."""
+MIN_GAP = 0.1
+"""Least pause between replayed statuses (seconds at speed 1), so that a run that went faster
+than the eye (the in-process robot study) can be watched."""
 
 
 class Client:
@@ -163,7 +166,7 @@ def make_app(hub: Hub, run: str, replay: list[Status] | None = None,
         prev: float | None = None
         for status in replay:
             if prev is not None:
-                await asyncio.sleep(min(2.0, max(0.0, status.wall - prev)) / c.speed)
+                await asyncio.sleep(min(2.0, max(MIN_GAP, status.wall - prev)) / c.speed)
             prev = status.wall
             await c.resume.wait()
             c.offer(json.dumps({"type": "status", "status": json.loads(to_json(status))}))

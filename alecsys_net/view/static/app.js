@@ -27,7 +27,11 @@ $("speed").onchange = () => send({type: "control", speed: parseFloat($("speed").
 
 function fix(x, d) { return x === null || x === undefined ? "-" : Number(x).toFixed(d); }
 
+let robotRun = null;        // the robot run shown (a study runs many, one after another)
+
 function show(s) {
+  const robot = s.intensity !== null && s.intensity !== undefined;
+  if (robot && s.run !== robotRun) { robotRun = s.run; bins.clear(); }
   $("cycle").textContent = s.cycle;
   $("phase").textContent = `${s.config}/${s.phase}${s.test ? " (test)" : ""}`;
   $("action").textContent = s.action; $("reward").textContent = fix(s.reward, 1);
@@ -52,11 +56,39 @@ function show(s) {
     r.insertCell().textContent = fix(w.compute_ms, 2); r.insertCell().textContent = fix(w.comm_ms, 2);
   }
   $("rules").textContent = s.rules.length ? s.rules.join("\n") : "-";
-  if (s.intensity !== null && s.intensity !== undefined) {
-    $("robot").style.display = "block";
-    $("intensity").textContent = fix(s.intensity, 3); $("avgreward").textContent = fix(s.avg_reward, 2);
+  if (robot) {
+    $("robot").style.display = "block"; $("robotrun").textContent = s.run;
+    if (!s.arena) $("arenacard").style.display = "none";   // the bench robot has no arena view
+    $("intensity").textContent = fix(s.intensity, 1); $("avgreward").textContent = fix(s.avg_reward, 2);
+    drawRobot(s);
   }
   drawCurve();
+}
+
+// Figs. 17-19: light intensity per cycle (blue, 0..255) and the average reward per 20 cycles
+// (orange, symmetric scale); every robot status carries its run's whole trace and bins.
+function drawRobot(s) {
+  const cv = $("robotcurve"), g = cv.getContext("2d"), W = cv.width, H = cv.height, m = 30;
+  g.fillStyle = "#fff"; g.fillRect(0, 0, W, H);
+  g.strokeStyle = "#999"; g.lineWidth = 1; g.strokeRect(m, 4, W - m - 4, H - m - 4);
+  const trace = s.intensity_trace && s.intensity_trace.length ? s.intensity_trace : [[s.cycle, s.intensity]];
+  const maxC = Math.max(1, s.cycle), X = (c) => m + c / maxC * (W - m - 8);
+  const Y = (f) => 4 + (1 - f) * (H - m - 8);
+  g.fillStyle = "#444"; g.font = "10px sans-serif";
+  g.fillText("255", 2, 12); g.fillText("0", 2, H - m); g.fillText(`cycle ${s.cycle}`, W - 70, H - 8);
+  g.strokeStyle = "#1f5fbf"; g.lineWidth = 1.5; g.beginPath();
+  trace.forEach(([c, v], i) => { const x = X(c), y = Y(v / 255); i ? g.lineTo(x, y) : g.moveTo(x, y); });
+  g.stroke();
+  const avg = s.bins.map((b) => [b[0], b[2] / 20]);
+  const rmax = Math.max(1e-9, ...avg.map((p) => Math.abs(p[1])));
+  g.strokeStyle = "#bbb"; g.setLineDash([3, 3]); g.beginPath(); g.moveTo(m, Y(0.5)); g.lineTo(W - 4, Y(0.5)); g.stroke(); g.setLineDash([]);
+  if (avg.length) {
+    g.strokeStyle = "#f08c00"; g.fillStyle = "#f08c00"; g.lineWidth = 2; g.beginPath();
+    avg.forEach(([c, r], i) => { const x = X(c), y = Y(0.5 + r / rmax / 2); i ? g.lineTo(x, y) : g.moveTo(x, y); });
+    g.stroke();
+    for (const [c, r] of avg) { g.beginPath(); g.arc(X(c), Y(0.5 + r / rmax / 2), 2.5, 0, 7); g.fill(); }
+  }
+  g.fillStyle = "#444"; g.fillText(`avg reward ±${rmax.toFixed(2)} per 20 cycles`, m + 4, H - 8);
 }
 
 function drawArena(a, cycle) {
