@@ -215,9 +215,10 @@ def test_codec_refuses_oversized_payloads() -> None:
 
 def test_codec_schema_version_mismatch_is_named() -> None:
     raw = msgpack.unpackb(encode(wire.RollbackMsg(5, 7)))
-    raw["v"] = 2
-    with pytest.raises(DecodeError, match=r"RollbackMsg .*schema version mismatch: got 2, "
-                                          r"expected 1"):
+    got, expected = wire.WIRE_VERSION + 1, wire.WIRE_VERSION
+    raw["v"] = got
+    with pytest.raises(DecodeError, match=rf"RollbackMsg .*schema version mismatch: got {got}, "
+                                          rf"expected {expected}"):
         decode(msgpack.packb(raw), wire.RollbackMsg)
 
 
