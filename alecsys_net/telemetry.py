@@ -77,7 +77,7 @@ class WorkerStatus:
     index: int
     alive: bool
     compute_ms: float | None = None
-    """Mean compute time per cycle (the slowest worker's, as the coordinator measures it)."""
+    """Mean time per cycle this worker spent in CFSlice.handle_cycle (its load)."""
     comm_ms: float | None = None
     """Mean cycle time minus compute: publish, transfer, merge."""
 
@@ -245,8 +245,8 @@ class CoordinatorTelemetry:
         self._next = 0.0
         self._rules: list[str] = []
         self._rules_at = -1e9
-        self._last = (0, 0, 0)
-        self._ms: tuple[float | None, float | None] = (None, None)
+        self._last: tuple[int, dict[int, int], int] = (0, {}, 0)
+        self._ms: dict[int, tuple[float, float]] = {}
         self.sent = 0
         self.failed = 0
 
@@ -274,13 +274,16 @@ class CoordinatorTelemetry:
         if timing is not None:
             cycles = timing.cycles - self._last[0]
             if cycles > 0:
-                compute = (timing.compute_max_ns - self._last[1]) / cycles / 1e6
+                each = getattr(timing, "compute_each_ns", {})
                 total = (timing.backend_ns - self._last[2]) / cycles / 1e6
-                self._ms = (round(compute, 3), round(max(0.0, total - compute), 3))
-            self._last = (timing.cycles, timing.compute_max_ns, timing.backend_ns)
+                self._ms = {i: _split(each.get(i, 0) - self._last[1].get(i, 0), cycles, total)
+                            for i in range(n_workers)}
+            self._last = (timing.cycles, dict(getattr(timing, "compute_each_ns", {})),
+                          timing.backend_ns)
         alive = self.alive() if self.alive is not None else set(range(n_workers))
         for i in range(n_workers):
-            workers.append(WorkerStatus(self.name, i, i in alive, *self._ms))
+            compute, comm = self._ms.get(i, (None, None))
+            workers.append(WorkerStatus(self.name, i, i in alive, compute, comm))
         state = self.cs.state
         return CSTelemetry(self.run, int(state.cycle), _cs_status(self.name, self.cs),
                            workers, list(self._rules), time.time())
@@ -406,6 +409,13 @@ def _cs_status(name: str, cs: Any) -> CSStatus:
                     getattr(state, "cover_rounds", None), bool(getattr(cs, "frozen", False)))
 
 
+def _split(compute_ns: int, cycles: int, cycle_ms: float) -> tuple[float, float]:
+    """(compute ms, communication ms) per cycle of one worker: its own time in handle_cycle,
+    and the rest of the coordinator's round trip."""
+    compute = compute_ns / cycles / 1e6
+    return round(compute, 3), round(max(0.0, cycle_ms - compute), 3)
+
+
 def _backend_workers(members: list[tuple[str, Any]]) -> list[WorkerStatus]:
     """Per-worker status of DistributedBackends (in-process fleets): alive from the process,
     compute/communication split from `timing`."""
@@ -417,11 +427,10 @@ def _backend_workers(members: list[tuple[str, Any]]) -> list[WorkerStatus]:
         if timing is None or not procs:
             continue
         n = max(1, timing.cycles)
-        compute = timing.compute_max_ns / n / 1e6
-        comm = max(0.0, timing.backend_ns / n / 1e6 - compute)
+        each = getattr(timing, "compute_each_ns", {})
+        total = timing.backend_ns / n / 1e6
         for i, p in enumerate(procs):
-            out.append(WorkerStatus(name, i, p.poll() is None, round(compute, 3),
-                                    round(comm, 3)))
+            out.append(WorkerStatus(name, i, p.poll() is None, *_split(each.get(i, 0), n, total)))
     return out
 
 

@@ -239,8 +239,11 @@ def test_coordinator_telemetry_rate_rules_and_exactness() -> None:
             cs.decide([(i * 37) % 512])
             cs.reinforce(10.0 if i % 3 == 0 else 0.0)
             cs.backend.timing.cycles += 1              # type: ignore[attr-defined]
-            cs.backend.timing.compute_max_ns += 2_000_000   # type: ignore[attr-defined]
-            cs.backend.timing.backend_ns += 5_000_000       # type: ignore[attr-defined]
+            timing = cs.backend.timing  # type: ignore[attr-defined]
+            timing.compute_max_ns += 2_000_000
+            timing.compute_each_ns[0] = timing.compute_each_ns.get(0, 0) + 2_000_000
+            timing.compute_each_ns[1] = timing.compute_each_ns.get(1, 0) + 1_000_000
+            timing.backend_ns += 5_000_000
             if with_telemetry:
                 tel.after_cycle()
         n = gathers[0]
@@ -255,7 +258,7 @@ def test_coordinator_telemetry_rate_rules_and_exactness() -> None:
     assert last.cycle > 950 and last.cs.energy is not None and last.cs.ga_rounds is not None
     assert len(last.rules) == 10 and "->" in last.rules[0]
     assert [(w.index, w.alive, w.compute_ms, w.comm_ms) for w in last.workers] == \
-        [(0, True, 2.0, 3.0), (1, False, 2.0, 3.0)]
+        [(0, True, 2.0, 3.0), (1, False, 1.0, 4.0)]  # each worker's own load
 
 
 def test_robot_trace_stays_bounded_and_finish_sends_the_last_cycle() -> None:
