@@ -45,10 +45,14 @@ def drive(cs: ClassifierSystem, seconds: float, start: int = 0, seed: int = 1) -
             return cycles, time.perf_counter() - started
 
 
+def bench_params(population: int, cover: bool, message_list: int) -> ICSParams:
+    return ICSParams(k=9, tag_bits=2, effector_bits=4, message_list=message_list,
+                     population=population, cover=cover)
+
+
 def measure(population: int, workers: int, topology: str, seconds: float,
-            cover: bool = True) -> dict[str, float]:
-    params = ICSParams(k=9, tag_bits=2, effector_bits=4, message_list=1, population=population,
-                       cover=cover)
+            cover: bool = True, message_list: int = 1) -> dict[str, float]:
+    params = bench_params(population, cover, message_list)
     cs = distributed_cs(params, 1, name="bench", workers=workers, topology=topology)
     backend = cs.backend
     assert isinstance(backend, DistributedBackend)
@@ -69,9 +73,9 @@ def measure(population: int, workers: int, topology: str, seconds: float,
             "ga_share": t.nominate_rounds / cycles}
 
 
-def in_process_cps(population: int, partitions: int, seconds: float, cover: bool = True) -> float:
-    params = ICSParams(k=9, tag_bits=2, effector_bits=4, message_list=1, population=population,
-                       cover=cover)
+def in_process_cps(population: int, partitions: int, seconds: float, cover: bool = True,
+                   message_list: int = 1) -> float:
+    params = bench_params(population, cover, message_list)
     cs = in_process_cs(params, 1, partitions)
     warm, _ = drive(cs, min(1.0, seconds / 3))
     cycles, elapsed = drive(cs, seconds, start=warm)
@@ -83,9 +87,10 @@ HEADER = ("| rules | workers | topology | covering | cycles/s | in-process cycle
           "|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
 
 
-def row(population: int, workers: int, topology: str, seconds: float, cover: bool) -> str:
-    m = measure(population, workers, topology, seconds, cover)
-    ref = in_process_cps(population, workers, seconds, cover)
+def row(population: int, workers: int, topology: str, seconds: float, cover: bool,
+        message_list: int = 1) -> str:
+    m = measure(population, workers, topology, seconds, cover, message_list)
+    ref = in_process_cps(population, workers, seconds, cover, message_list)
     return (f"| {population:,} | {workers} | {topology} | {'on' if cover else 'off'} | "
             f"{m['cps']:,.0f} | {ref:,.0f} | {m['ms']:.3f} | {m['compute']:.3f} | "
             f"{m['comm']:.3f} | {m['ga']:.3f} | {m['coord']:.3f} | {m['ga_share']:.2f} |")
@@ -102,6 +107,9 @@ def main() -> None:
                         help="skip the paper's configuration (300 rules, 3 workers)")
     parser.add_argument("--cover", choices=["on", "off", "both"], default="on",
                         help="covering for the size sweep")
+    parser.add_argument("--message-list", type=int, default=1,
+                        help="L for the size sweep (L > 1 posts internal messages, so the match "
+                        "of a message list is rarely cached and a cycle's compute is real)")
     args = parser.parse_args()
     print(HEADER, flush=True)
     if not args.no_paper:
@@ -111,7 +119,8 @@ def main() -> None:
     for size in args.sizes:
         for workers in args.workers:
             for cover in covers:
-                print(row(size, workers, args.topology, args.seconds, cover), flush=True)
+                print(row(size, workers, args.topology, args.seconds, cover, args.message_list),
+                      flush=True)
 
 
 if __name__ == "__main__":
