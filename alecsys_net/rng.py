@@ -35,7 +35,6 @@ class Stream(IntEnum):
     MUTATION = 6
     MUTESPEC = 7
     TASK = 8
-    REPLACE_TIE = 9
     COVER = 10
 
 
