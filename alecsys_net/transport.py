@@ -170,7 +170,7 @@ class LivelinessWatch(Closeable):
 Handler = Callable[[Sample], bytes]
 
 
-class Transport(ABC):
+class Transport(Closeable):
     """Publish/subscribe, query/reply and liveliness over some medium."""
 
     @abstractmethod
@@ -215,17 +215,6 @@ class Transport(ABC):
         """Wait until the given tokens (or ``count`` tokens) under ``key_expr`` are alive."""
         with self.watch_liveliness(key_expr) as watch:
             return watch.wait(keys=keys, count=count, timeout=timeout)
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
 
 # --- key expressions -------------------------------------------------------------------------
