@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -82,22 +83,28 @@ def test_killed_worker_is_replaced_and_the_run_is_exact(tmp_path: Path) -> None:
     assert 0 < r["detect_s"] < 5 and 0 < r["recover_s"] < 30
 
 
+def wait_for_checkpoint(store: CheckpointStore, proc: subprocess.Popen[str],
+                        group: ProcessGroup, cycle: int) -> None:
+    """Poll the checkpoint folder (written by another process) until it holds `cycle`."""
+    deadline = time.monotonic() + 90
+    while True:
+        assert proc.poll() is None, group.output(proc)
+        assert time.monotonic() < deadline, f"no checkpoint of cycle >= {cycle} in time"
+        try:
+            if store.latest().cycle >= cycle:
+                return
+        except PopulationFileError:
+            pass
+        time.sleep(0.05)
+
+
 def test_killed_driver_is_resumed_from_its_folder(tmp_path: Path) -> None:
     sha, correct = undisturbed(SEED, CYCLES, 4)
     store = CheckpointStore(tmp_path)
     with ProcessGroup() as group:
         proc = group.spawn_cmd(mux_cmd("--checkpoint-every", "400", "--checkpoint-dir",
                                        str(tmp_path)))
-        deadline = time.monotonic() + 90
-        while True:
-            assert proc.poll() is None, group.output(proc)
-            assert time.monotonic() < deadline, "no checkpoint of cycle >= 800 in time"
-            try:
-                if store.latest().cycle >= 800:
-                    break
-            except PopulationFileError:
-                pass
-            time.sleep(0.05)
+        wait_for_checkpoint(store, proc, group, 800)
         workers = children_of(proc.pid)
         assert len(workers) == 4
         group.kill(proc)  # SIGKILL the driving process (its workers are in other sessions)
@@ -145,16 +152,7 @@ def test_worker_killed_from_outside_is_replaced(tmp_path: Path) -> None:
     with ProcessGroup() as group:
         proc = group.spawn_cmd(mux_cmd("--checkpoint-every", "400", "--checkpoint-dir",
                                        str(tmp_path)))
-        deadline = time.monotonic() + 90
-        while True:
-            assert proc.poll() is None, group.output(proc)
-            assert time.monotonic() < deadline, "no checkpoint of cycle >= 800 in time"
-            try:
-                if store.latest().cycle >= 800:
-                    break
-            except PopulationFileError:
-                pass
-            time.sleep(0.05)
+        wait_for_checkpoint(store, proc, group, 800)
         victim = next(p for p in children_of(proc.pid) if worker_index(p) == 2)
         os.kill(victim, 9)
         assert proc.wait(timeout=120) == 0, group.output(proc)
