@@ -30,8 +30,9 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from types import TracebackType
-from typing import IO, TYPE_CHECKING, Self
+from typing import IO, TYPE_CHECKING
+
+from alecsys_net.transport import Closeable
 
 if TYPE_CHECKING:
     from alecsys_net.transport import Subscription, Transport
@@ -115,7 +116,7 @@ def wait_for_line(proc: subprocess.Popen[str], pattern: str, timeout: float = 15
             return line
 
 
-class ProcessGroup:
+class ProcessGroup(Closeable):
     """Spawns and tracks child processes; on exit terminates then kills all of them."""
 
     def __init__(self, grace: float = 3.0) -> None:
@@ -200,17 +201,6 @@ class ProcessGroup:
             if p.stdout is not None:
                 p.stdout.close()
         self.procs.clear()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
 
 # --- route readiness ----------------------------------------------------------------------
