@@ -2,8 +2,9 @@
 
 One run: a fresh 300-rule classifier system (robot_bridge/learner.py) drives the bench robot
 for CYCLES cycles with one trainer; the lamp is moved far away (to the room corner farthest
-from the robot) at LAMP_MOVE_CYCLE, except in the blind-eye condition (as in the paper, where
-the task was hard enough).  Figures of merit:
+from the robot) at the cycle the paper moved it for that condition (LAMP_MOVES: Figs. 17/18
+~240, inverted eyes 150, bad motors 90, blind eye never: "the task was already hard
+enough").  Figures of merit:
 - final intensity: the frontal central eye's reading (0..255) averaged over the last 100 cycles;
 - reached: the robot is within REACH_DISTANCE cm of the lamp's centre (30 cm from its rim) at
   the end of the run;
@@ -33,7 +34,11 @@ from robot_bridge.robot_model import LESIONS, LampMove, RobotModel, lesion_confi
 from robot_bridge.trainers import TRAINERS, make_trainer
 
 CYCLES = 600
-LAMP_MOVE_CYCLE = 300
+LAMP_MOVES: dict[str, int | None] = {"none": 240, "noise": 240, "inverted-eyes": 150,
+                                     "blind-eye": None, "bad-motors": 90}
+"""Cycle at which the experimenter moves the lamp, per condition, as in section 6.4: the
+standard robot's runs show the falls at 230 (intention) and 250 (result), we move it at 240
+in both; inverted eyes 150; bad motors 90; blind eye: never."""
 REACH_DISTANCE = 40.0
 FINAL_WINDOW = 100
 REWARD_WINDOW = 20
@@ -73,9 +78,10 @@ class RunTrace:
 def condition(lesion: str, cycles: int = CYCLES) -> tuple[Any, int | None]:
     """The bench robot's configuration and the lamp-move cycle for one lesion."""
     cfg = lesion_config(lesion)
-    if lesion == "blind-eye":
+    at = LAMP_MOVES[lesion]
+    if at is None:
         return cfg, None
-    move = max(1, round(LAMP_MOVE_CYCLE * cycles / CYCLES))
+    move = max(1, min(at, round(at * cycles / CYCLES)))  # shorter runs: the same fraction
     return replace(cfg, lamp_moves=(LampMove(move),)), move
 
 
@@ -240,25 +246,43 @@ def plots(out: Path, lesion: str, docs: dict[tuple[str, str], dict[str, Any]]) -
     return written
 
 
+def mann_whitney_p(docs: dict[tuple[str, str], dict[str, Any]], lesion: str) -> float | None:
+    """One-sided Mann-Whitney U p-value that reward-the-intention's final intensities are
+    lower than reward-the-result's on this lesion (None unless both were run, 2+ runs each)."""
+    from scipy.stats import mannwhitneyu
+
+    if (lesion, "intention") not in docs or (lesion, "result") not in docs:
+        return None
+    finals = {t: [r["final_intensity"] for r in docs[(lesion, t)]["details"]["per_run"]]
+              for t in TRAINERS}
+    if min(len(v) for v in finals.values()) < 2:
+        return None
+    return float(mannwhitneyu(finals["intention"], finals["result"],
+                              alternative="less").pvalue)
+
+
 def summary_table(docs: dict[tuple[str, str], dict[str, Any]]) -> str:
     """summary.md: every condition found in the folder."""
     lines = ["# AutoNoMouse: training policies under noise and lesions (section 6.4)", "",
              f"Means over seeds. Intensity: frontal central eye (0..255), mean over the last "
              f"{FINAL_WINDOW} cycles. Reached: within {REACH_DISTANCE:g} cm of the lamp at the "
              f"end. Cycles to reach: first time within {REACH_DISTANCE:g} cm (mean over the "
-             f"runs that got there, before / after the lamp moved).", "",
+             f"runs that got there, before / after the lamp moved). p: one-sided Mann-Whitney "
+             f"U on the runs' final intensities, intention < result.", "",
              "| lesion | trainer | runs | intensity (last 100) | std | reached | "
-             "cycles to reach | after lamp move | final reward |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "cycles to reach | after lamp move | final reward | p |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     order: dict[str, int] = {name: i for i, name in enumerate(LESIONS)}
     for (lesion, trainer), doc in sorted(docs.items(),
                                          key=lambda kv: (order.get(kv[0][0], 99), kv[0][1])):
         d = doc["details"]
+        p = mann_whitney_p(docs, lesion) if trainer == "intention" else None
         lines.append(
             f"| {lesion} | {trainer} | {doc['runs']} | {doc['final_intensity_mean']:.1f} | "
             f"{doc['final_intensity_std']:.1f} | {doc['reached_fraction']:.2f} | "
             f"{_fmt(d['cycles_to_reach_mean'])} ({d['reached_before_move']:.0%}) | "
-            f"{_fmt(d['cycles_to_reach_after_move_mean'])} | {d['final_reward_mean']:.2f} |")
+            f"{_fmt(d['cycles_to_reach_after_move_mean'])} | {d['final_reward_mean']:.2f} | "
+            f"{'' if p is None else f'{p:.2g}'} |")
     return "\n".join(lines) + "\n"
 
 

@@ -5,32 +5,36 @@ light (neither frontal eye reports it) both use the same search rule: reward a m
 unless the previous move turned the other way (so sequences of turns in one direction are
 rewarded and the robot finds the light again, section 6.4).  Otherwise:
 
-- reward-the-intention knows the input-output mapping it wants to teach and nothing of the real
-  robot: it places a lamp where the *reported* eyes say it is (both eyes: dead ahead; left eye
-  only: 45 deg left; right eye only: 45 deg right; at 100 cm), moves the robot there with the
-  *designed* motor table (00 back, 01 stay, 10 one, 11 two steps forward) and rewards the move
-  iff the ideal frontal central eye reading increases.  Turns are judged on the commands.
+- reward-the-intention knows the input-output mapping it wants to teach ("turn towards the
+  light", section 6.3) and nothing of the real robot: it reads the *reported* frontal eyes as
+  the ideal, simulated robot would (both eyes: the light is ahead; one eye: it is on that side),
+  works out the proposed move's effect with the *designed* motor table (00 back, 01 stay,
+  10 one, 11 two steps forward) and rewards it iff it is the taught response: light ahead ->
+  advance without turning (both wheels forward, equal); light on one side -> turn towards that
+  side (the right wheel travels more than the left for a left turn, and vice versa; rotating,
+  rotating while advancing or while retreating: any turn).  Turns are judged on the commands.
+  The mapping is judged directly, not through an ideal lamp at some distance: with a near
+  ideal lamp parallax makes a straight retreat 'improve' a light on the side, which is no part
+  of the taught mapping (docs/robot.md, "What was wrong").
 - reward-the-result looks at the real robot: it rewards iff the frontal central eye reading
   the robot reports increased (or stayed at the sensor's ceiling, 255, where nothing can
   increase).  Turns are judged on the wheels' real travel (odometry).
 
-Neither knows about lesions: inverted eyes make the ideal model place the lamp on the wrong
-side, a blind eye makes it misplace the lamp whenever only the blind side sees it, and bad
-motors make the designed table wrong; the reward-the-result trainer is affected by none of it.
+Neither knows about lesions: inverted eyes make the ideal model place the light on the wrong
+side, a blind eye means 'ahead' is never reported (a light ahead reads as 'on the seeing
+side', a light on the blind side as 'lost'), and bad motors make the designed table wrong; the
+reward-the-result trainer is affected by none of it.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Literal, Protocol
 
 from robot_bridge.protocol import ODOMETRY_SCALE, RobotSensors
-from robot_bridge.robot_model import NORMAL_STEPS, RobotConfig, drive, light_intensity, wrap
+from robot_bridge.robot_model import NORMAL_STEPS
 
 REWARD = 10.0
 PUNISHMENT = -15.0
-IDEAL_DISTANCE = 100.0
-IDEAL_SIDE_BEARING = math.radians(45)
 TURN_DEADBAND = 0.5
 """Real wheel-travel difference (steps) below which a move does not count as a turn."""
 
@@ -69,19 +73,15 @@ class _SearchRule:
         self.previous_turn = turn
 
 
-def ideal_lamp_bearing(front_left: bool, front_right: bool) -> float | None:
-    """Where the ideal model puts the lamp for the reported eyes (None: not seen)."""
+def ideal_side(front_left: bool, front_right: bool) -> int | None:
+    """Where the ideal robot's eyes put the light: 0 ahead, +1 left, -1 right, None not seen."""
     if front_left and front_right:
-        return 0.0
+        return 0
     if front_left:
-        return IDEAL_SIDE_BEARING
+        return 1
     if front_right:
-        return -IDEAL_SIDE_BEARING
+        return -1
     return None
-
-
-def ideal_front_intensity(bearing: float, distance: float) -> float:
-    return light_intensity(distance) * max(0.0, math.cos(bearing))
 
 
 class IntentionTrainer:
@@ -89,22 +89,20 @@ class IntentionTrainer:
 
     name = "intention"
 
-    def __init__(self, design: RobotConfig | None = None) -> None:
-        self.design = design or RobotConfig()
+    def __init__(self) -> None:
         self._search = _SearchRule()
 
-    def ideal_move_ok(self, front_left: bool, front_right: bool, left: int, right: int) -> bool:
-        """Whether (left, right) brings the ideal robot's frontal eye more light."""
-        bearing = ideal_lamp_bearing(front_left, front_right)
-        if bearing is None:
-            raise ValueError("no lamp in the ideal model when no eye sees it")
-        lamp = (IDEAL_DISTANCE * math.cos(bearing), IDEAL_DISTANCE * math.sin(bearing))
-        step = self.design.step_length
-        x, y, h = drive(0.0, 0.0, 0.0, NORMAL_STEPS[left] * step, NORMAL_STEPS[right] * step,
-                        self.design.wheel_base)
-        d = math.dist((x, y), lamp)
-        b = wrap(math.atan2(lamp[1] - y, lamp[0] - x) - h)
-        return ideal_front_intensity(b, d) > ideal_front_intensity(bearing, IDEAL_DISTANCE) + 1e-9
+    @staticmethod
+    def ideal_move_ok(front_left: bool, front_right: bool, left: int, right: int) -> bool:
+        """Whether (left, right) is the taught response to the reported eyes, judged with the
+        designed motor table: ahead -> straight forward, one side -> a turn towards it."""
+        side = ideal_side(front_left, front_right)
+        if side is None:
+            raise ValueError("the light is not seen: the search rule judges this move")
+        dl, dr = NORMAL_STEPS[left], NORMAL_STEPS[right]
+        if side == 0:
+            return dl == dr > 0
+        return _sign(dr - dl) == side
 
     def judge(self, before: RobotSensors, command: tuple[int, int],
               after: RobotSensors) -> float:

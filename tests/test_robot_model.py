@@ -78,6 +78,38 @@ def test_eyes_left_right_and_lesions() -> None:
     assert behind.rear_intensity == 210 and behind.rear_left and behind.rear_right
 
 
+def test_blind_eye_never_reports_the_light_on_its_side() -> None:
+    """Lamp swept round the robot (5-degree steps, off the field edges) at 100 cm: the blind
+    left eye never reports, the right eye reports exactly as a healthy one, so 'ahead' (both)
+    can never be sensed."""
+    for i in range(72):
+        deg = -177.5 + 5 * i
+        b = math.radians(deg)
+        lamp = (100.0 + 100 * math.cos(b), 100.0 + 100 * math.sin(b))
+        healthy = _model(lamp=lamp).step(1, 1)
+        blind = _model(replace(QUIET, blind_eye="left"), lamp=lamp).step(1, 1)
+        assert not blind.front_left, deg
+        assert blind.front_right == healthy.front_right, deg
+        assert blind.front_right == (-100 <= deg <= 25), deg  # the right eye's field
+        right_blind = _model(replace(QUIET, blind_eye="right"), lamp=lamp).step(1, 1)
+        assert not right_blind.front_right and right_blind.front_left == healthy.front_left
+
+
+def test_bad_motor_step_table_per_wheel() -> None:
+    """Each wheel alone (the other still): 00 0, 01 1, 10 2, 11 4 steps of 4 cm; the robot
+    pivots on the still wheel by steps * 4 / 10 rad and never goes back."""
+    cfg = replace(QUIET, bad_motors=True)
+    for command, steps in enumerate((0, 1, 2, 4)):
+        m = _model(cfg)
+        s = m.step(command, 0)  # right wheel 00: still
+        assert s.odometry == (steps * ODOMETRY_SCALE, 0)
+        assert m.truth().heading == pytest.approx(-steps * 4.0 / 10.0)
+        m = _model(cfg)
+        s = m.step(0, command)
+        assert s.odometry == (0, steps * ODOMETRY_SCALE)
+        assert m.truth().heading == pytest.approx(steps * 4.0 / 10.0)
+
+
 def test_far_lamp_is_not_seen() -> None:
     s = _model(RobotConfig(room=(1000.0, 300.0)), lamp=(560.0, 100.0)).step(1, 1)
     assert not s.sees_light  # 460 cm: I = 30 < threshold 40

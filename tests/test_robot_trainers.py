@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from robot_bridge.learner import sensor_message
 from robot_bridge.protocol import RobotSensors
 from robot_bridge.trainers import PUNISHMENT, REWARD, IntentionTrainer, ResultTrainer
@@ -24,9 +26,26 @@ def test_intention_ideal_mapping() -> None:
     assert t.judge(left, (2, 3), after) == REWARD  # arc towards it
     assert t.judge(left, (2, 0), after) == PUNISHMENT
     assert t.judge(left, (3, 3), after) == PUNISHMENT  # straight on: the light slips aside
+    assert t.judge(left, (0, 1), after) == REWARD  # turning left while backing off: a turn
+    assert t.judge(left, (0, 0), after) == PUNISHMENT  # a straight retreat is no turn at all
+    assert t.judge(left, (1, 1), after) == PUNISHMENT  # standing still
     assert t.judge(right, (2, 0), after) == REWARD
     assert t.judge(right, (0, 2), after) == PUNISHMENT
     assert t.judge(lost, (2, 0), after) == PUNISHMENT  # lost: a right turn after a left one
+
+
+def test_intention_rewarded_sets_by_hand() -> None:
+    """The whole taught mapping, from the designed table (00 back, 01 stay, 10 one, 11 two):
+    ahead -> equal forward wheels; left -> right wheel ahead of the left; right -> mirrored."""
+    ok = IntentionTrainer.ideal_move_ok
+    cmds = [(lc, rc) for lc in range(4) for rc in range(4)]
+    assert [c for c in cmds if ok(True, True, *c)] == [(2, 2), (3, 3)]
+    assert [c for c in cmds if ok(True, False, *c)] == [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3),
+                                                         (2, 3)]
+    assert [c for c in cmds if ok(False, True, *c)] == [(1, 0), (2, 0), (2, 1), (3, 0), (3, 1),
+                                                         (3, 2)]
+    with pytest.raises(ValueError):
+        ok(False, False, 0, 2)
 
 
 def test_search_rule_turns_in_one_direction() -> None:
@@ -64,3 +83,15 @@ def test_sensor_message_format() -> None:
     assert sensor_message(_s(True, False)) == 0b001000
     assert sensor_message(_s(False, True)) == 0b000100
     assert sensor_message(_s(True, True)) == 0b001100
+
+
+def test_lamp_schedule_per_lesion_as_in_the_paper() -> None:
+    from robot_bridge.experiment import CYCLES, condition
+
+    moves = {lesion: condition(lesion)[1] for lesion in ("none", "noise", "inverted-eyes",
+                                                         "blind-eye", "bad-motors")}
+    assert moves == {"none": 240, "noise": 240, "inverted-eyes": 150, "blind-eye": None,
+                     "bad-motors": 90}
+    cfg, move = condition("inverted-eyes", CYCLES // 2)  # a shorter run: same fraction
+    assert move == 75 and cfg.lamp_moves[0].cycle == 75
+    assert condition("bad-motors", 4 * CYCLES)[1] == 90  # a longer one: the paper's cycle
