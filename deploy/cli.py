@@ -23,6 +23,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--view", action="store_true", help="serve the live view (alecsys view) "
                    "of the fleet during the run and print its URL")
     p.add_argument("--view-port", type=int, default=0, help="port of --view (default: free)")
+    p.add_argument("--kill", action="append", default=[], metavar="ROLE[:NAME]@CYCLE",
+                   help="fault injection (needs the file's checkpoint section): SIGKILL "
+                   "worker:CS.I, coordinator:CS, environment or the launcher itself just "
+                   "before world step CYCLE of the first replication (repeatable)")
     p.set_defaults(handler=run_launch)
 
     h = subparsers.add_parser("host", help="host agent of a multi-host fleet: start once on "
@@ -43,6 +47,8 @@ def register(subparsers: Any) -> None:
     c.add_argument("--workers-at", nargs="+", required=True, metavar="EP")
     c.add_argument("--low-latency", action="store_true")
     c.add_argument("--startup-timeout", type=float, default=60.0)
+    c.add_argument("--restore", metavar="FOLDER", help="start from this checkpoint folder "
+                   "(its workers start from its slices)")
     c.set_defaults(handler=run_coordinator)
 
     e = subparsers.add_parser("env-service", help="the fleet's environment service (worlds "
@@ -69,8 +75,11 @@ def run_launch(args: argparse.Namespace) -> int:
     def on_term(signum: int, frame: FrameType | None) -> None:
         raise KeyboardInterrupt
 
+    from deploy.supervisor import Kill
+
     signal.signal(signal.SIGTERM, on_term)
     fleet = load_fleet(args.file)
+    kills = [Kill.parse(k) for k in args.kill]
     started = time.perf_counter()
     out = Path(args.out) if args.out else fleet.output
     server = None
@@ -82,12 +91,45 @@ def run_launch(args: argparse.Namespace) -> int:
     try:
         launched = launch(fleet, quick_run=args.quick, startup_timeout=args.startup_timeout,
                           out=out, telemetry=args.telemetry or args.view,
-                          sinks=[server.hub.threadsafe()] if server else [])
+                          sinks=[server.hub.threadsafe()] if server else [], kills=kills)
     finally:
         if server is not None:
             server.close()
     doc = write(fleet, launched, time.perf_counter() - started, out)
     if args.json:
+        print(json.dumps(doc))
+    else:
+        print((out / "report.md").read_text())
+        print(f"written to {out}/", file=sys.stderr)
+    return 0
+
+
+def resume_launch(folder: str, as_json: bool) -> int:
+    """`alecsys resume DIR` of a launched fleet (DIR: the file's checkpoint folder): start
+    the fleet again from its checkpoints and finish every replication."""
+    import json
+    import sys
+    import time
+    from pathlib import Path
+
+    from deploy.launcher import launch, read_run_meta, write
+    from deploy.schema import parse_fleet
+
+    meta = read_run_meta(Path(folder))
+    fleet = parse_fleet(str(meta["fleet_text"]), str(meta["fleet_file"]))
+    if fleet.checkpoint is None or fleet.checkpoint.dir.resolve() != Path(folder).resolve():
+        import dataclasses
+
+        from deploy.schema import CheckpointSpec
+
+        every = fleet.checkpoint.every if fleet.checkpoint else 1
+        fleet = dataclasses.replace(fleet, checkpoint=CheckpointSpec(every, Path(folder)))
+    out = Path(str(meta["out"]))
+    started = time.perf_counter()
+    launched = launch(fleet, quick_run=bool(meta["quick"]), out=out,
+                      telemetry=bool(meta["telemetry"]), resume=True)
+    doc = write(fleet, launched, time.perf_counter() - started, out)
+    if as_json:
         print(json.dumps(doc))
     else:
         print((out / "report.md").read_text())
@@ -111,7 +153,7 @@ def run_coordinator(args: argparse.Namespace) -> int:
     params = ICSParams.from_mapping(json.loads(args.params_json), "--params-json")
     return run(CoordinatorConfig(args.run, args.cs, params, args.seed, args.topology,
                                  args.listen, tuple(args.workers_at), args.low_latency,
-                                 args.startup_timeout))
+                                 args.startup_timeout, args.restore))
 
 
 def run_env(args: argparse.Namespace) -> int:

@@ -28,10 +28,12 @@ from alecsys_net.distributed import DistributedBackend
 from alecsys_net.params import ICSParams
 from alecsys_net.telemetry import CoordinatorTelemetry, TelemetryPublisher, cs_status_key
 from alecsys_net.transport import Sample
-from deploy import keys
+from deploy import fleet_checkpoint, keys
 from deploy.messages import (
     REQUEST_TYPES,
     AckReply,
+    CheckpointReply,
+    CheckpointRequest,
     CoordinatorRequest,
     DecideRequest,
     DecisionReply,
@@ -55,6 +57,9 @@ class CoordinatorConfig:
     workers_at: tuple[str, ...]
     low_latency: bool = False
     startup_timeout: float = 60.0
+    restore: str | None = None
+    """A checkpoint folder (`CheckpointRequest`) to start from; its workers were started
+    from its slices (``alecsys worker --slice``)."""
 
 
 class CoordinatorService:
@@ -69,6 +74,10 @@ class CoordinatorService:
         self.seq = 0
         self.last_reply = encode(AckReply(0))
         self.bad = 0
+
+    def resume_at(self, seq: int, last_reply: bytes) -> None:
+        """Continue after request ``seq`` (restored from its checkpoint)."""
+        self.seq, self.last_reply = seq, last_reply
 
     def handle(self, sample: Sample) -> bytes:
         try:
@@ -101,6 +110,9 @@ class CoordinatorService:
             return encode(AckReply(req.seq))
         if isinstance(req, HashRequest):
             return encode(HashReply(req.seq, self.cs.population().sha256()))
+        if isinstance(req, CheckpointRequest):
+            cycle = fleet_checkpoint.write_cs_checkpoint(self.cs, req.seq, req.folder)
+            return encode(CheckpointReply(req.seq, cycle))
         assert isinstance(req, StopRequest)
         self.stop.set()
         return encode(AckReply(req.seq))
@@ -125,7 +137,14 @@ def run_coordinator(cfg: CoordinatorConfig) -> int:
     why = "?"
     stop_on_signals(stop)
     try:
-        cs = ClassifierSystem(cfg.params, cfg.seed, backend)
+        restored = None
+        if cfg.restore is not None:
+            restored = fleet_checkpoint.read_cs_checkpoint(cfg.restore, cfg.params, cfg.seed,
+                                                           len(cfg.workers_at))
+        cs = ClassifierSystem(cfg.params, cfg.seed, backend,
+                              None if restored is None else restored.state)
+        if restored is not None:
+            cs.frozen = restored.frozen
         zcfg = fleet_zenoh_config((cfg.listen,), (), cfg.low_latency)
         with ZenohTransport(zcfg) as transport:
             publisher = TelemetryPublisher(transport, cfg.run, cs_status_key(cfg.run, cfg.cs))
@@ -133,6 +152,9 @@ def run_coordinator(cfg: CoordinatorConfig) -> int:
             telemetry = CoordinatorTelemetry(cfg.run, cfg.cs, cs, publisher,
                                              alive=lambda: _alive(watch.alive()))
             service = CoordinatorService(cs, stop, telemetry.after_cycle)
+            if restored is not None:
+                service.resume_at(restored.seq, encode(CheckpointReply(restored.seq,
+                                                                       restored.state.cycle)))
             server = transport.serve(keys.cs_call(cfg.run, cfg.cs), service.handle)
             token = transport.declare_liveliness(keys.cs_ready(cfg.run, cfg.cs))
             try:

@@ -14,6 +14,9 @@ import contextlib
 import dataclasses
 import errno
 import json
+import os
+import select
+import shutil
 import socket
 import sys
 import time
@@ -45,9 +48,12 @@ from alecsys_net.telemetry import (
 )
 from alecsys_net.transport import Transport
 from deploy import keys
+from deploy.fleet_checkpoint import RUN_FORMAT, FleetStore, Manifest
+from deploy.fleet_checkpoint import VERSION as RUN_VERSION
 from deploy.remote_cs import RemoteCS
 from deploy.schema import Fleet
 from deploy.spawner import LocalSpawner, RemoteSpawner, Spawner
+from deploy.supervisor import GuardedCS, GuardedWorld, Kill, Supervisor
 from world.config import WorldConfig
 from world.sensors import Sensors
 from world.sim import StepOutcome
@@ -69,6 +75,12 @@ class LaunchTiming:
     first_cycle_seconds: float = 0.0
     """From the start of the launch to the end of the first cycle (first world step)."""
     processes: int = 0
+    checkpoints: int = 0
+    checkpoint_s: float = 0.0
+    recoveries: list[dict[str, object]] = field(default_factory=list)
+    """Lost processes and how the replication recovered (`supervisor.Recovery`)."""
+    resumed: bool = False
+    """This replication was resumed from its checkpoint folder (`alecsys resume`)."""
 
 
 @dataclass
@@ -88,26 +100,112 @@ def quick(experiment: Experiment) -> Experiment:
 
 def launch(fleet: Fleet, quick_run: bool = False, log: Callable[[str], None] | None = None,
            startup_timeout: float = 60.0, out: Path | None = None, telemetry: bool = True,
-           sinks: Sequence[Sink] = ()) -> Launched:
+           sinks: Sequence[Sink] = (), kills: Sequence[Kill] = (),
+           resume: bool = False) -> Launched:
     """Every replication of the fleet (one with ``quick_run``); processes' logs go to
     ``out/logs/r<i>/`` (default: the fleet's output folder).  With ``telemetry`` the launcher
     publishes each replication's status (`alecsys_net.telemetry`), records it in
-    ``out/telemetry.jsonl`` and hands it to ``sinks`` (the in-process view)."""
+    ``out/telemetry.jsonl`` and hands it to ``sinks`` (the in-process view).  With the fleet's
+    ``checkpoint`` section, lost processes are recovered (``kills`` injects faults, in the
+    first replication) and ``resume`` continues a launch whose launcher died from the
+    checkpoint folder."""
     experiment = quick(fleet.experiment) if quick_run else fleet.experiment
     say = log or (lambda text: print(text, file=sys.stderr, flush=True))
     done = Launched(experiment, [])
-    if telemetry:
+    folder = out or fleet.output
+    if fleet.checkpoint is None and (kills or resume):
+        raise LaunchError(f"{fleet.file}: --kill and resume need a checkpoint section "
+                          f"(checkpoint: {{every: C}})")
+    if fleet.checkpoint is not None and not resume:
+        write_run_meta(fleet, quick_run, folder, telemetry)
+    if telemetry and not resume:
         with contextlib.suppress(FileNotFoundError):
-            ((out or fleet.output) / RECORDING).unlink()
+            (folder / RECORDING).unlink()
     for rep in range(experiment.runs):
+        store = None
+        if fleet.checkpoint is not None:
+            store = FleetStore(fleet.checkpoint.dir / f"r{rep}")
+            if resume and (store.root / "result.json").exists():
+                result, timing = _load_rep(store)
+                done.results.append(result)
+                done.timings.append(timing)
+                continue
         result, timing = launch_run(fleet, experiment.configs[0], rep, experiment.seed,
                                     experiment.curve_bin, say, startup_timeout,
-                                    out or fleet.output, telemetry, sinks)
+                                    folder, telemetry, sinks, store=store,
+                                    kills=list(kills) if rep == 0 else [], resume=resume)
+        if store is not None:
+            _save_rep(store, result, timing)
         done.results.append(result)
         done.timings.append(timing)
         say(f"replication {rep}: P {result.P} in {result.seconds:.1f} s "
             f"(first cycle {timing.first_cycle_seconds:.2f} s after launch)")
     return done
+
+
+def write_run_meta(fleet: Fleet, quick_run: bool, out: Path, telemetry: bool) -> None:
+    """``<checkpoint dir>/run.json``: what `alecsys resume DIR` needs to finish the launch;
+    the replications' old folders are removed (a new launch starts from scratch)."""
+    assert fleet.checkpoint is not None
+    root = fleet.checkpoint.dir
+    root.mkdir(parents=True, exist_ok=True)
+    for old in root.glob("r[0-9]*"):
+        shutil.rmtree(old, ignore_errors=True)
+    text = Path(fleet.file).read_text()
+    meta = {"format": RUN_FORMAT, "version": RUN_VERSION, "fleet_file": str(Path(
+        fleet.file).resolve()), "fleet_text": text, "quick": quick_run,
+            "out": str(out.resolve()), "telemetry": telemetry}
+    tmp = root / ".run.json.tmp"
+    tmp.write_text(json.dumps(meta, indent=1))
+    os.replace(tmp, root / "run.json")
+
+
+def read_run_meta(root: Path) -> dict[str, object]:
+    """The launch's run.json (checked) from a checkpoint folder."""
+    path = root / "run.json"
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise LaunchError(f"{path}: cannot read the launch's run.json: {err}") from err
+    want = {"format", "version", "fleet_file", "fleet_text", "quick", "out", "telemetry"}
+    if not isinstance(meta, dict) or meta.get("format") != RUN_FORMAT or set(meta) != want:
+        raise LaunchError(f"{path}: not a launched fleet's run.json (keys {sorted(want)})")
+    if meta["version"] != RUN_VERSION:
+        raise LaunchError(f"{path}: unsupported version {meta['version']!r} (this program "
+                          f"reads {RUN_VERSION})")
+    return meta
+
+
+def _save_rep(store: FleetStore, result: RunResult, timing: LaunchTiming) -> None:
+    doc = {"result": {**result.as_dict(), "actions": result.actions},
+           "timing": dataclasses.asdict(timing)}
+    tmp = store.root / ".result.json.tmp"
+    tmp.write_text(json.dumps(doc))
+    os.replace(tmp, store.root / "result.json")
+
+
+def _load_rep(store: FleetStore) -> tuple[RunResult, LaunchTiming]:
+    doc = json.loads((store.root / "result.json").read_text())
+    return RunResult(**doc["result"]), LaunchTiming(**doc["timing"])
+
+
+def _wait_gone(pids: list[int], timeout: float = 15.0) -> None:
+    """Wait (pidfd events, no polling) until the dead launcher's processes are gone, so
+    that their ports are free again."""
+    deadline = time.monotonic() + timeout
+    for pid in pids:
+        try:
+            fd = os.pidfd_open(pid)
+        except (ProcessLookupError, OSError):
+            continue
+        try:
+            left = max(0.0, deadline - time.monotonic())
+            ready, _, _ = select.select([fd], [], [], left)
+            if not ready:
+                raise LaunchError(f"process {pid} of the interrupted launch is still running "
+                                  f"after {timeout:g} s; stop it and resume again")
+        finally:
+            os.close(fd)
 
 
 def check_ports(fleet: Fleet) -> None:
@@ -155,10 +253,15 @@ class FleetEngine:
                  started: dict[str, tuple[ICSParams, int]]) -> None:
         self.transport, self.run, self.started = transport, run, started
 
+    supervisor: Supervisor | None = None
+    """With checkpoints: every CS is a `GuardedCS` (journaled, recovered)."""
+
     def build(self, params: ICSParams, seed: int, name: str = "cs") -> ClassifierSystem:
         if self.started.get(name) != (params, seed):
             raise LaunchError(f"classifier system {name!r}: the runner asks for other "
                               f"parameters or seed than its coordinator was started with")
+        if self.supervisor is not None:
+            return cast(ClassifierSystem, GuardedCS(self.supervisor, name))
         return cast(ClassifierSystem, RemoteCS(self.transport, self.run, name))
 
 
@@ -198,13 +301,20 @@ def _argv(fleet: Fleet, run: str, started: dict[str, tuple[ICSParams, int]],
 def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_bin: int,
                say: Callable[[str], None], startup_timeout: float = 60.0,
                out: Path | None = None, telemetry: bool = False,
-               sinks: Sequence[Sink] = ()) -> tuple[RunResult, LaunchTiming]:
-    from alecsys_net.fleet_session import fleet_zenoh_config
+               sinks: Sequence[Sink] = (), store: FleetStore | None = None,
+               kills: Sequence[Kill] = (), resume: bool = False
+               ) -> tuple[RunResult, LaunchTiming]:
+    from alecsys_net.fleet_session import SECURITY_ENV, fleet_zenoh_config
     from alecsys_net.zenoh_transport import ZenohTransport
     from world.service import WorldClient
 
     started_at = time.perf_counter()
     run = f"{fleet.run}-r{rep}"
+    manifest: Manifest | None = None
+    if resume and store is not None:
+        manifest = store.read_manifest()
+        _wait_gone(manifest.pids)
+        run = f"{run}-resumed{time.time_ns() % 1_000_000:06d}"  # never the dead fleet's keys
     if fleet.environment.kind != "world":
         raise LaunchError(f"environment kind {fleet.environment.kind!r}: the robot bridge "
                           f"offers no service command yet; the launcher can only start "
@@ -218,31 +328,51 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
     connect = [fleet.endpoint("environment"),
                *(fleet.endpoint(f"coordinator.{n}") for n in fleet.classifier_systems),
                *(str(fleet.hosts[n].agent) for n in sorted(remote_hosts))]
+    security = fleet.security.zenoh_fields() if fleet.security is not None else {}
     zcfg = fleet_zenoh_config((fleet.endpoint("launcher"),), tuple(dict.fromkeys(connect)),
-                              fleet.low_latency)
+                              fleet.low_latency, security)
     log_dir = (out or fleet.output) / "logs" / f"r{rep}"
     local = LocalSpawner(log_dir)
-    timing = LaunchTiming(processes=len(commands))
+    if security:
+        local.extra_env[SECURITY_ENV] = json.dumps(security)
+    timing = LaunchTiming(processes=len(commands), resumed=manifest is not None)
+    supervisor: Supervisor | None = None
     with ZenohTransport(zcfg) as transport:
         spawners: dict[str, Spawner] = {n: RemoteSpawner(transport, n, run)
                                         for n in remote_hosts}
         token = transport.declare_liveliness(keys.launcher(run))
         try:
+            if store is not None:
+                assert fleet.checkpoint is not None
+                if remote_hosts:
+                    raise LaunchError("checkpoints and recovery are for fleets on this host "
+                                      "only (yet); remove the checkpoint section or the "
+                                      "remote hosts")
+                supervisor = Supervisor(transport, run, commands, local, store,
+                                        fleet.checkpoint.every, list(kills), say,
+                                        startup_timeout, manifest)
             _wait_agents(transport, remote_hosts, fleet, min(startup_timeout, 15.0))
             for role, argv in commands.items():
                 host = fleet.processes[role].host
-                spawners.get(host, local).spawn(role, argv)
+                spawners.get(host, local).spawn(
+                    role, supervisor.restore_argv(role) if supervisor else argv)
             say(f"{run}: started {len(commands)} processes on "
                 f"{', '.join(sorted({p.host for p in fleet.processes.values()}))}")
             _wait_ready(transport, run, fleet, [local, *spawners.values()], startup_timeout)
             timing.ready_seconds = time.perf_counter() - started_at
             first: list[float] = []
+            if supervisor is not None:
+                supervisor.watch()
+                supervisor.restore_worlds()
 
             def world_factory(cfg: WorldConfig, slot: int) -> WorldLike:
+                if supervisor is not None:
+                    return GuardedWorld(supervisor, slot, cfg, first)
                 return _TimedWorld(WorldClient(transport, keys.world_run(run, slot), cfg,
                                                timeout=30.0), first)
 
             engine = FleetEngine(transport, run, started)
+            engine.supervisor = supervisor
             publisher = TelemetryPublisher(transport, run) if telemetry else None
             recorder = Recorder((out or fleet.output) / RECORDING) if telemetry else None
             feed = CSFeed(transport, run) if telemetry else None  # the coordinators' CS status
@@ -266,7 +396,13 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
                     recorder.close()
             timing.first_cycle_seconds = (first[0] if first else time.perf_counter()) \
                 - started_at
+            if supervisor is not None:
+                timing.checkpoints = supervisor.checkpoints
+                timing.checkpoint_s = round(supervisor.checkpoint_s, 4)
+                timing.recoveries = [r.as_dict() for r in supervisor.recoveries]
         finally:
+            if supervisor is not None:
+                supervisor.close()
             token.close()
             for spawner in [*spawners.values(), local]:
                 spawner.stop_all()
@@ -357,7 +493,10 @@ def write(fleet: Fleet, launched: Launched, seconds: float, out: Path | None = N
     doc["population_sha256"] = launched.results[-1].population_sha256 if launched.results \
         else {}
     doc["launch"] = [dataclasses.asdict(t) for t in launched.timings]
+    doc["recoveries"] = [{"replication": i, **r} for i, t in enumerate(launched.timings)
+                         for r in t.recoveries]
     full = json.loads((folder / "results.json").read_text())
-    full.update({"population_sha256": doc["population_sha256"], "launch": doc["launch"]})
+    full.update({"population_sha256": doc["population_sha256"], "launch": doc["launch"],
+                 "recoveries": doc["recoveries"]})
     (folder / "results.json").write_text(json.dumps(full, indent=1))
     return doc

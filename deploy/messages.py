@@ -44,8 +44,19 @@ class StopRequest:
     seq: int
 
 
-CoordinatorRequest = DecideRequest | ReinforceRequest | HashRequest | StopRequest
-REQUEST_TYPES = (DecideRequest, ReinforceRequest, HashRequest, StopRequest)
+@message("alecsys.deploy.checkpoint", version=DEPLOY_VERSION)
+@dataclass(frozen=True, slots=True)
+class CheckpointRequest:
+    """At a cycle boundary: write the coordinator's state and every worker's slice into
+    ``folder`` (created; the launcher names it and later deletes it)."""
+
+    seq: int
+    folder: str
+
+
+CoordinatorRequest = DecideRequest | ReinforceRequest | HashRequest | StopRequest | \
+    CheckpointRequest
+REQUEST_TYPES = (DecideRequest, ReinforceRequest, HashRequest, StopRequest, CheckpointRequest)
 
 
 @message("alecsys.deploy.decision", version=DEPLOY_VERSION)
@@ -81,6 +92,15 @@ class AckReply:
 class HashReply:
     seq: int
     sha256: str
+
+
+@message("alecsys.deploy.checkpointed", version=DEPLOY_VERSION)
+@dataclass(frozen=True, slots=True)
+class CheckpointReply:
+    """The checkpoint of request ``seq`` is complete on disk; the CS is at ``cycle``."""
+
+    seq: int
+    cycle: int
 
 
 @message("alecsys.deploy.error", version=DEPLOY_VERSION)

@@ -43,13 +43,16 @@ CS_OF: dict[str, tuple[str, ...]] = {"monolithic": ("global",), "switch": ("play
 ENV_KINDS = ("world", "robot-bridge")
 LOCAL = "local"
 _CHUNK = re.compile(r"[A-Za-z0-9_.\-]+")
-_ENDPOINT = re.compile(r"(tcp|udp)/([^:/]+|\[[0-9a-fA-F:]+\]):(\d+)")
+_ENDPOINT = re.compile(r"(tcp|udp|tls)/([^:/]+|\[[0-9a-fA-F:]+\]):(\d+)")
 
 _TOP_KEYS = {"run", "output", "replications", "seed", "curve_bin", "hosts", "launcher", "zenoh",
              "environment", "architecture", "policy", "reward", "punishment",
-             "classifier_systems", "schedule", "parallel_training"}
+             "classifier_systems", "schedule", "parallel_training", "checkpoint"}
 _HOST_KEYS = {"address", "agent"}
-_ZENOH_KEYS = {"base_port", "endpoints", "low_latency"}
+_ZENOH_KEYS = {"base_port", "endpoints", "low_latency", "auth", "tls"}
+_AUTH_KEYS = {"user", "password", "dictionary_file"}
+_TLS_KEYS = {"root_ca_certificate", "listen_certificate", "listen_private_key"}
+_CHECKPOINT_KEYS = {"every", "dir"}
 _ENV_KEYS = {"kind", "host", "port", "parameters"}
 _CS_KEYS = {"population", "message_list", "workers", "topology", "host", "worker_hosts",
             "params"}
@@ -105,6 +108,41 @@ class CSDeploy:
 
 
 @dataclass(frozen=True, slots=True)
+class Security:
+    """Zenoh access control for every session of the fleet (eclipse-zenoh 1.x config):
+    user/password authentication (``transport/auth/usrpwd``) and/or TLS links
+    (``transport/link/tls``).  Paths are absolute (resolved against the fleet file's folder)."""
+
+    user: str | None = None
+    password: str | None = None
+    dictionary_file: str | None = None
+    tls_root_ca_certificate: str | None = None
+    tls_listen_certificate: str | None = None
+    tls_listen_private_key: str | None = None
+
+    def zenoh_fields(self) -> dict[str, str]:
+        """The `ZenohConfig` fields this sets (the others stay unset)."""
+        out = {"user": self.user, "password": self.password,
+               "usrpwd_dictionary_file": self.dictionary_file,
+               "tls_root_ca_certificate": self.tls_root_ca_certificate,
+               "tls_listen_certificate": self.tls_listen_certificate,
+               "tls_listen_private_key": self.tls_listen_private_key}
+        return {k: v for k, v in out.items() if v is not None}
+
+    @property
+    def tls(self) -> bool:
+        return self.tls_root_ca_certificate is not None
+
+
+@dataclass(frozen=True, slots=True)
+class CheckpointSpec:
+    """Coordinated checkpoints every ``every`` cycles into ``dir`` (docs/reliability.md)."""
+
+    every: int
+    dir: Path
+
+
+@dataclass(frozen=True, slots=True)
 class Fleet:
     file: str
     run: str
@@ -120,6 +158,9 @@ class Fleet:
     low_latency: bool = False
     parallel_training: bool = True
     """Modular shaping: train CS-play and CS-hide at the same time (two worlds)."""
+    security: Security | None = None
+    checkpoint: CheckpointSpec | None = None
+    """Checkpoints and recovery of lost processes (None: off, a lost process fails the run)."""
 
     @property
     def config(self) -> RunConfig:
@@ -182,18 +223,70 @@ def parse_fleet(text: str, file: str = "<yaml>") -> Fleet:
     low_latency = znode.get("low_latency", False)
     if not isinstance(low_latency, bool):
         raise zw.child("low_latency", znode).error(f"must be true or false, got {low_latency!r}")
-    processes = _processes(znode, hosts, launcher_host, env, css, zw)
+    security = _security(znode, file, zw)
+    processes = _processes(znode, hosts, launcher_host, env, css, zw,
+                           "tls" if security is not None and security.tls else "tcp")
     parallel = doc.get("parallel_training", True)
     if not isinstance(parallel, bool):
         raise where.child("parallel_training", doc).error(
             f"must be true or false, got {parallel!r}")
     output = Path(string(doc.get("output", f"out/deploy/{run}"), where.child("output", doc)))
+    checkpoint = _checkpoint(doc.get("checkpoint"), output, where.child("checkpoint", doc))
     return Fleet(file=file, run=run, output=output, experiment=experiment, hosts=hosts,
                  launcher_host=launcher_host, environment=env, classifier_systems=css,
-                 processes=processes, low_latency=low_latency, parallel_training=parallel)
+                 processes=processes, low_latency=low_latency, parallel_training=parallel,
+                 security=security, checkpoint=checkpoint)
 
 
 # -- sections -----------------------------------------------------------------------------
+
+def _checkpoint(node: Any, output: Path, where: Where) -> CheckpointSpec | None:
+    """``checkpoint: {every: C, dir: PATH}`` (dir defaults to <output>/checkpoints)."""
+    if node is None:
+        return None
+    m = mapping(node, where)
+    check_keys(m, _CHECKPOINT_KEYS, where)
+    require(m, ("every",), where)
+    every = integer(m["every"], where.child("every", m), 1)
+    folder = Path(string(m["dir"], where.child("dir", m))) if "dir" in m \
+        else output / "checkpoints"
+    return CheckpointSpec(every, folder)
+
+
+def _existing_file(value: Any, base: Path, where: Where) -> str:
+    """A path (relative to the fleet file's folder) that names a readable file."""
+    text = string(value, where)
+    path = Path(text) if Path(text).is_absolute() else base / text
+    if not path.is_file():
+        raise where.error(f"file {text!r} does not exist (looked for {path})")
+    return str(path.resolve())
+
+
+def _security(znode: dict[str, Any], file: str, where: Where) -> Security | None:
+    """``zenoh.auth`` (user, password, dictionary_file: all three, because every process
+    both listens and connects) and ``zenoh.tls`` (root_ca_certificate, listen_certificate,
+    listen_private_key: all three, and then every endpoint is ``tls/...``)."""
+    base = Path(file).resolve().parent if not file.startswith("<") else Path.cwd()
+    fields: dict[str, str] = {}
+    if znode.get("auth") is not None:
+        aw = where.child("auth", znode)
+        a = mapping(znode["auth"], aw)
+        check_keys(a, _AUTH_KEYS, aw)
+        require(a, tuple(sorted(_AUTH_KEYS)), aw)
+        fields["user"] = string(a["user"], aw.child("user", a))
+        fields["password"] = string(a["password"], aw.child("password", a))
+        if not fields["user"] or not fields["password"]:
+            raise aw.error("user and password must not be empty")
+        fields["dictionary_file"] = _existing_file(a["dictionary_file"], base,
+                                                   aw.child("dictionary_file", a))
+    if znode.get("tls") is not None:
+        tw = where.child("tls", znode)
+        t = mapping(znode["tls"], tw)
+        check_keys(t, _TLS_KEYS, tw)
+        require(t, tuple(sorted(_TLS_KEYS)), tw)
+        for key in sorted(_TLS_KEYS):
+            fields[f"tls_{key}"] = _existing_file(t[key], base, tw.child(key, t))
+    return Security(**fields) if fields else None
 
 def _hosts(node: Any, where: Where) -> dict[str, Host]:
     if node is None:
@@ -369,9 +462,11 @@ def roles(env: Environment, css: dict[str, CSDeploy]) -> list[tuple[str, str]]:
 
 
 def _processes(znode: dict[str, Any], hosts: dict[str, Host], launcher_host: str,
-               env: Environment, css: dict[str, CSDeploy], where: Where) -> dict[str, Process]:
+               env: Environment, css: dict[str, CSDeploy], where: Where,
+               protocol: str = "tcp") -> dict[str, Process]:
     """Endpoints: ``base_port`` gives role i the port base+i on its host's address;
-    ``endpoints`` names any of them explicitly (explicit ones win)."""
+    ``endpoints`` names any of them explicitly (explicit ones win).  With TLS every endpoint
+    must be ``tls/...`` (a plain one would be a way in without the certificate)."""
     all_roles = [("launcher", launcher_host), *roles(env, css)]
     explicit_node = znode.get("endpoints", {}) or {}
     ew = where.child("endpoints", znode)
@@ -391,13 +486,17 @@ def _processes(znode: dict[str, Any], hosts: dict[str, Host], launcher_host: str
             ep = _endpoint(explicit[role], ew.child(role, explicit))
             rw = ew.child(role, explicit)
         elif base is not None:
-            ep = f"tcp/{hosts[host].address}:{base + i}"
+            ep = f"{protocol}/{hosts[host].address}:{base + i}"
             rw = where.child("base_port", znode)
         else:
             raise where.error(f"no endpoint for {role}: give zenoh.base_port or "
                               f"zenoh.endpoints.{role}")
         match = _ENDPOINT.fullmatch(ep)
         assert match is not None
+        if (match.group(1) == "tls") != (protocol == "tls"):
+            raise rw.error(f"{role}: endpoint {ep} is {match.group(1)}, but " + (
+                "zenoh.tls is set: every endpoint must be tls/HOST:PORT" if protocol == "tls"
+                else "tls endpoints need the zenoh.tls section (certificates)"))
         key = (match.group(2), int(match.group(3)))
         if key in used:
             raise rw.error(f"{role} and {used[key]} both use {key[0]}:{key[1]} "

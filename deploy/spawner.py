@@ -58,15 +58,28 @@ class LocalSpawner:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self.logs: dict[str, Path] = {}
+        self.extra_env: dict[str, str] = {}
+        """Added to every child's environment (the fleet's Zenoh access control)."""
 
     def spawn(self, role: str, argv: list[str]) -> None:
+        """Start ``role``; a replacement (a role started before) appends to its log."""
         log = self.log_dir / f"{role}.log"
-        with log.open("wb") as out:
+        with log.open("ab" if role in self.procs else "wb") as out:
             self.procs[role] = subprocess.Popen(
                 [sys.executable, "-m", "deploy.child", *argv], stdin=subprocess.DEVNULL,
                 stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
-                env={**os.environ, PARENT_ENV: str(os.getpid())})
+                env={**os.environ, **self.extra_env, PARENT_ENV: str(os.getpid())})
         self.logs[role] = log
+
+    def kill(self, roles: list[str], wait: float = 10.0) -> None:
+        """SIGKILL these roles' process groups and reap them (what is left of a lost unit)."""
+        live = [self.procs[r] for r in roles if r in self.procs]
+        for p in live:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(p.pid, signal.SIGKILL)
+        for p in live:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.wait(timeout=wait)
 
     def exited(self) -> list[tuple[str, int, str]]:
         return [(role, code, self.tail(role)) for role, p in self.procs.items()

@@ -22,7 +22,8 @@ _META_KEYS = {"task", "address_bits", "reward", "punishment", "population", "see
 
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser("resume", help="finish a checkpointed run (alecsys mux "
-                                             "--checkpoint-dir DIR) whose process died")
+                                             "--checkpoint-dir DIR, or alecsys launch with a "
+                                             "checkpoint section) whose process died")
     p.add_argument("dir", metavar="DIR", help="the run's checkpoint folder")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=resume)
@@ -64,6 +65,10 @@ def resume(args: argparse.Namespace) -> int:
 
     store = CheckpointStore(args.dir, create=False)
     meta = store.read_meta()
+    if meta.get("format") == "alecsys-fleet-run":  # a launched fleet (`alecsys launch`)
+        from deploy.cli import resume_launch
+
+        return resume_launch(args.dir, args.json)
     if set(meta) != _META_KEYS or meta["task"] != "mux":
         raise CliError(f"{args.dir}/run.json: expected a mux run with keys {sorted(_META_KEYS)}")
     return _drive(meta, store, store.latest(), None, args.json)

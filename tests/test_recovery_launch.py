@@ -1,0 +1,156 @@
+"""Recovery of launched fleets (`alecsys launch` with a checkpoint section): a SIGKILLed
+worker, environment service or coordinator is replaced, its unit rolls back to its checkpoint
+and replays the launcher's journal, and the run ends with the undisturbed population_sha256
+and P; a SIGKILLed launcher is finished by `alecsys resume DIR` with the same result.
+
+The reference is the in-process run of the same configuration, which the launched fleet
+equals (tests/test_deploy_launch.py; checked again here for the checkpointed launch in the
+slow test).  Real processes, explicit tcp/127.0.0.1 endpoints on free ports, no multicast.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import select
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from alecsys_net.engine_spec import EngineSpec
+from alecsys_net.experiments.runner import RunResult, run_one
+from alecsys_net.testing import free_port
+from deploy.schema import load_fleet
+from deploy.spawner import leftover_pids
+
+pytestmark = pytest.mark.zenoh
+
+
+def fleet_yaml(folder: Path, cycles: int = 300, test: int = 100, every: int = 50,
+               population: int = 120, extra_zenoh: str = "") -> tuple[Path, str]:
+    """A 4-worker monolithic fleet on free loopback ports; (file, run name)."""
+    run = f"rec{secrets.token_hex(3)}"
+    roles = ["launcher", "environment", "coordinator.global",
+             *(f"worker.global.{i}" for i in range(4))]
+    eps = "\n".join(f"    {r}: tcp/127.0.0.1:{free_port()}" for r in roles)
+    text = f"""run: {run}
+output: {folder}/out
+seed: 3
+zenoh:
+{extra_zenoh}  endpoints:
+{eps}
+environment: {{kind: world}}
+architecture: monolithic
+classifier_systems:
+  global: {{population: {population}, workers: 4, topology: tree:2}}
+checkpoint: {{every: {every}, dir: {folder}/ckpt}}
+schedule:
+  - {{name: learn, cycles: {cycles}, learn: [global], rp: global}}
+  - {{name: test, cycles: {test}, test: true, rp: global}}
+"""
+    path = folder / "fleet.yaml"
+    path.write_text(text)
+    return path, run
+
+
+def alecsys(*args: str, timeout: float = 180.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "alecsys_net.cli", *args],
+                          capture_output=True, text=True, timeout=timeout,
+                          start_new_session=True)
+
+
+def in_process(path: Path) -> RunResult:
+    e = load_fleet(path).experiment
+    return run_one(e.configs[0], 0, e.seed, EngineSpec("inprocess", 4), e.curve_bin)
+
+
+def wait_gone(run: str, timeout: float = 15.0) -> None:
+    """No process of the run is left (waits on pidfds, not sleeps)."""
+    for pid in leftover_pids(run):
+        try:
+            fd = os.pidfd_open(pid)
+        except OSError:
+            continue
+        try:
+            select.select([fd], [], [], timeout)
+        finally:
+            os.close(fd)
+    assert leftover_pids(run) == []
+
+
+def same_result(doc: dict[str, Any], ref: RunResult) -> None:
+    assert doc["population_sha256"] == ref.population_sha256
+    by = {r["behaviour"]: r["mean"] for r in doc["results"]}
+    assert by == {k: v for k, v in ref.P.items()}
+
+
+def test_worker_environment_and_coordinator_killed_in_one_launch(tmp_path: Path) -> None:
+    path, run = fleet_yaml(tmp_path)
+    done = alecsys("launch", str(path), "--json", "--no-telemetry",
+                   "--kill", "worker:global.1@120", "--kill", "environment@220",
+                   "--kill", "coordinator:global@320")
+    assert done.returncode == 0, done.stderr[-3000:]
+    doc = json.loads(done.stdout)
+    same_result(doc, in_process(path))
+    rec = doc["recoveries"]
+    assert [r["process"] for r in rec] == ["worker.global.1", "environment",
+                                           "coordinator.global"]
+    assert [r["rolled_back_to"] for r in rec] == [100, 200, 300]
+    for r in rec:
+        assert r["detect_basis"] == "injected SIGKILL"
+        assert 0 <= r["detect_s"] < 2.0 and 0 < r["recover_s"] < 30.0
+        assert r["replayed"] > 0
+    print("recoveries:", json.dumps(rec))
+    wait_gone(run)
+
+
+def test_launcher_killed_then_resumed(tmp_path: Path) -> None:
+    path, run = fleet_yaml(tmp_path)
+    killed = alecsys("launch", str(path), "--json", "--no-telemetry", "--kill", "launcher@230")
+    assert killed.returncode == -9, killed.stderr[-3000:]
+    wait_gone(run)  # PR_SET_PDEATHSIG: the whole fleet died with its launcher
+    manifest = tmp_path / "ckpt" / "r0" / "manifest.msgpack"
+    assert manifest.exists()
+    done = alecsys("resume", str(tmp_path / "ckpt"), "--json")
+    assert done.returncode == 0, done.stderr[-3000:]
+    doc = json.loads(done.stdout)
+    same_result(doc, in_process(path))
+    assert doc["launch"][0]["resumed"] is True
+    assert (tmp_path / "out" / "results.json").exists()
+    wait_gone(run)
+
+
+def test_kill_needs_the_checkpoint_section(tmp_path: Path) -> None:
+    path, _ = fleet_yaml(tmp_path)
+    path.write_text("\n".join(line for line in path.read_text().splitlines()
+                              if not line.startswith("checkpoint:")))
+    done = alecsys("launch", str(path), "--kill", "environment@10")
+    assert done.returncode == 2
+    assert "need a checkpoint section" in done.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kill", ["worker:global.0@1234", "environment@2100",
+                                  "coordinator:global@1777", "launcher@1500"])
+def test_larger_run_each_kill_equals_undisturbed_launch(kill: str, tmp_path: Path) -> None:
+    """2000 + 500 cycles, 400 rules, C = 250: against an undisturbed checkpointed launch."""
+    path, run = fleet_yaml(tmp_path, cycles=2000, test=500, every=250, population=400)
+    clean = alecsys("launch", str(path), "--json", "--no-telemetry", timeout=600)
+    assert clean.returncode == 0, clean.stderr[-3000:]
+    ref = json.loads(clean.stdout)
+    same_result(ref, in_process(path))
+    done = alecsys("launch", str(path), "--json", "--no-telemetry", "--kill", kill, timeout=600)
+    if kill.startswith("launcher"):
+        assert done.returncode == -9
+        wait_gone(run)
+        done = alecsys("resume", str(tmp_path / "ckpt"), "--json", timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    doc = json.loads(done.stdout)
+    assert doc["population_sha256"] == ref["population_sha256"]
+    assert doc["results"] == ref["results"]
+    print(kill, "recoveries:", json.dumps(doc["recoveries"]))
+    wait_gone(run)
