@@ -7,8 +7,8 @@ Units are centimetres and radians (counter-clockwise, bearing > 0 = to the robot
   clipped to 0..255 (255 at the lamp, 0 at 520 cm; every cm is half a level, so any step is
   visible above the 8-bit quantisation).
 - Four directional eyes, on/off: on iff the lamp is in the eye's field and I(d) + noise reaches
-  `eye_threshold`.  Frontal fields: left [-10, 100] deg, right [-100, 10] deg (they overlap in
-  a 20-degree 'ahead' cone); rear fields: left [80, 190], right [-190, -80].
+  `eye_threshold`.  Frontal fields: left [-25, 100] deg, right [-100, 25] deg (they overlap in
+  a 50-degree 'ahead' cone); rear fields: left [80, 190], right [-190, -80].
 - Two central eyes (each sees a half-space, Lambertian): front = I(d) * max(0, cos b),
   rear = I(d) * max(0, -cos b), plus noise, rounded and clipped to 0..255.
 - Microphone: no sound source on the bench: level 0 (plus noise).
