@@ -7,6 +7,8 @@ becomes a peer of the fleet's session and its publishes never reach the fleet's 
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import shutil
 import subprocess
 import time
@@ -14,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from alecsys_net.fleet_session import CONNECT_RETRY
 from alecsys_net.testing import free_port
 from alecsys_net.transport import Subscription
 from alecsys_net.zenoh_transport import ZenohConfig, ZenohTransport
@@ -97,3 +100,124 @@ def test_tls_refuses_peers_that_do_not_trust_the_fleet(tmp_path: Path) -> None:
                                         tls_root_ca_certificate=str(ca))) as member:
             assert delivered(member, sub, 10.0), "the legitimate TLS peer was refused"
             assert peers(fleet) == 1
+
+
+# -- a launched fleet with access control from its YAML ------------------------------------
+
+def _secure_fleet(tmp_path: Path, zenoh_extra: str, scheme: str = "tcp",
+                  host: str = "127.0.0.1") -> tuple[Path, dict[str, str], str]:
+    """A small launched fleet (2 workers) whose zenoh section sets access control."""
+    import secrets
+
+    run = f"acl{secrets.token_hex(3)}"
+    roles = ["launcher", "environment", "coordinator.global", "worker.global.0",
+             "worker.global.1"]
+    eps = {r: f"{scheme}/{host}:{free_port()}" for r in roles}
+    lines = "\n".join(f"    {r}: {e}" for r, e in eps.items())
+    path = tmp_path / "fleet.yaml"
+    path.write_text(f"""run: {run}
+output: {tmp_path}/out
+seed: 5
+zenoh:
+{zenoh_extra}  endpoints:
+{lines}
+environment: {{kind: world}}
+architecture: monolithic
+classifier_systems:
+  global: {{population: 80, workers: 2, topology: tree:2}}
+schedule:
+  - {{name: learn, cycles: 300, learn: [global], rp: global}}
+  - {{name: test, cycles: 100, test: true, rp: global}}
+""")
+    return path, eps, run
+
+
+def _attack_during_launch(path: Path, eps: dict[str, str], run: str,
+                          member: ZenohConfig, intruders: list[ZenohConfig]) -> dict[str, object]:
+    """Launch the fleet; while it runs, intruders connect to every endpoint and publish on its
+    keys and query its world (stepping it would change the run), and a member with the
+    credentials watches the environment's token; the launch's JSON object."""
+    import json
+    import subprocess
+    import sys
+
+    from alecsys_net.codec import encode
+    from world.messages import StepRequest
+
+    proc = subprocess.Popen([sys.executable, "-m", "alecsys_net.cli", "launch", str(path),
+                             "--json", "--no-telemetry"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    token = f"alecsys/{run}-r0/environment/ready"
+    seen_by_member = False
+    fast = (("connect/retry", CONNECT_RETRY),)  # the fleet starts after these sessions
+    member = dataclasses.replace(member, extra=fast)
+    intruders = [dataclasses.replace(c, extra=fast) for c in intruders]
+    try:
+        with ZenohTransport(member) as friend:
+            watch = friend.watch_liveliness(token)
+            bad = [ZenohTransport(c) for c in intruders]
+            bad_watches = [b.watch_liveliness(token) for b in bad]
+            try:
+                while proc.poll() is None:
+                    seen_by_member = seen_by_member or token in watch.alive()
+                    for b, w in zip(bad, bad_watches, strict=True):
+                        assert token not in w.alive(), "an intruder sees the fleet's token"
+                        assert peers(b) == 0, "an intruder joined the fleet"
+                        b.publish(f"alecsys/{run}-r0/global/down/0", b"\x00garbage")
+                        with contextlib.suppress(Exception):
+                            b.request(f"alecsys/{run}-r0-w0/world/step",
+                                      encode(StepRequest(3, 3)), timeout=0.05)
+                    watch.recv(timeout=0.05)
+            finally:
+                for b in bad:
+                    b.close()
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err[-3000:]
+        assert seen_by_member, "the member with the credentials never saw the fleet"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err[-3000:]
+    doc: dict[str, object] = json.loads(out)
+    return doc
+
+
+def _in_process(path: Path) -> dict[str, str]:
+    from alecsys_net.engine_spec import EngineSpec
+    from alecsys_net.experiments.runner import run_one
+    from deploy.schema import load_fleet
+
+    e = load_fleet(path).experiment
+    return run_one(e.configs[0], 0, e.seed, EngineSpec("inprocess", 2),
+                   e.curve_bin).population_sha256
+
+
+def test_launched_fleet_with_yaml_credentials_refuses_intruders(tmp_path: Path) -> None:
+    (tmp_path / "users.txt").write_text("fleet:s3cret\n")
+    path, eps, run = _secure_fleet(
+        tmp_path, "  auth: {user: fleet, password: s3cret, dictionary_file: users.txt}\n")
+    everywhere = tuple(eps.values())
+    doc = _attack_during_launch(
+        path, eps, run,
+        ZenohConfig(connect=(eps["environment"],), user="fleet", password="s3cret"),
+        [ZenohConfig(connect=everywhere),
+         ZenohConfig(connect=everywhere, user="fleet", password="guess")])
+    assert doc["population_sha256"] == _in_process(path)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("openssl") is None,
+                    reason="openssl not installed (needed to make a throwaway CA)")
+def test_launched_fleet_with_yaml_tls_refuses_intruders(tmp_path: Path) -> None:
+    ca, cert, key, other_ca = _certificates(tmp_path)
+    path, eps, run = _secure_fleet(
+        tmp_path, f"  tls: {{root_ca_certificate: {ca}, listen_certificate: {cert}, "
+                  f"listen_private_key: {key}}}\n", scheme="tls", host="localhost")
+    plain = tuple(e.replace("tls/localhost", "tcp/127.0.0.1") for e in eps.values())
+    doc = _attack_during_launch(
+        path, eps, run,
+        ZenohConfig(connect=(eps["environment"],), tls_root_ca_certificate=str(ca)),
+        [ZenohConfig(connect=plain),
+         ZenohConfig(connect=tuple(eps.values()), tls_root_ca_certificate=str(other_ca))])
+    assert doc["population_sha256"] == _in_process(path)

@@ -135,3 +135,70 @@ def test_robot_bridge_is_passed_through() -> None:
     f = parse_fleet(text, "rb.yaml")
     assert f.environment.kind == "robot-bridge" and f.environment.port == 5
     assert f.environment.parameters == {"baud": 9600} and f.environment.world is None
+
+
+SECURE = """\
+run: t
+output: out/t
+zenoh:
+  base_port: 18000
+{zenoh}environment: {{kind: world}}
+architecture: monolithic
+classifier_systems:
+  global: {{population: 30, workers: 2}}
+{checkpoint}schedule:
+  - {{name: learn, cycles: 100, learn: [global]}}
+  - {{name: test, cycles: 50, test: true}}
+"""
+
+
+def _secure(tmp_path: Path, zenoh: str = "", checkpoint: str = "") -> Path:
+    path = tmp_path / "fleet.yaml"
+    path.write_text(SECURE.format(zenoh=zenoh, checkpoint=checkpoint))
+    return path
+
+
+def test_checkpoint_and_access_control_keys_parse(tmp_path: Path) -> None:
+    for name in ("users.txt", "ca.pem", "cert.pem", "key.pem"):
+        (tmp_path / name).write_text("x\n")
+    f = load_fleet(_secure(
+        tmp_path,
+        "  auth: {user: fleet, password: pw, dictionary_file: users.txt}\n"
+        "  tls: {root_ca_certificate: ca.pem, listen_certificate: cert.pem, "
+        "listen_private_key: key.pem}\n",
+        "checkpoint: {every: 25, dir: ckpt}\n"))
+    assert f.checkpoint is not None and f.checkpoint.every == 25
+    assert f.checkpoint.dir == Path("ckpt")
+    assert f.security is not None and f.security.user == "fleet"
+    assert f.security.zenoh_fields()["usrpwd_dictionary_file"] == str(tmp_path / "users.txt")
+    assert f.security.zenoh_fields()["tls_root_ca_certificate"] == str(tmp_path / "ca.pem")
+    assert f.endpoint("launcher") == "tls/127.0.0.1:18000"  # TLS: every endpoint is tls/
+    plain = load_fleet(_secure(tmp_path, checkpoint="checkpoint: {every: 5}\n"))
+    assert plain.security is None and plain.checkpoint is not None
+    assert plain.checkpoint.dir == Path("out/t/checkpoints")
+
+
+@pytest.mark.parametrize(("zenoh", "checkpoint", "message"), [
+    ("  auth: {user: fleet, password: pw, dictionary_file: missing.txt}\n", "",
+     "fleet.yaml:5: zenoh.auth.dictionary_file: file 'missing.txt' does not exist"),
+    ("  auth: {user: fleet, dictionary_file: users.txt}\n", "",
+     "fleet.yaml:5: zenoh.auth: missing required key 'password'"),
+    ("  auth: {user: fleet, pasword: pw, dictionary_file: users.txt}\n", "",
+     "did you mean 'password'?"),
+    ("  tls: {root_ca_certificate: users.txt, listen_certificate: nope.pem, "
+     "listen_private_key: users.txt}\n", "",
+     "fleet.yaml:5: zenoh.tls.listen_certificate: file 'nope.pem' does not exist"),
+    ("  endpoints: {launcher: tls/127.0.0.1:19000}\n", "",
+     "zenoh.endpoints.launcher: launcher: endpoint tls/127.0.0.1:19000 is tls, but tls "
+     "endpoints need the zenoh.tls section"),
+    ("", "checkpoint: {every: 0}\n", "fleet.yaml:9: checkpoint.every: must be >= 1, got 0"),
+    ("", "checkpoint: {dir: x}\n", "checkpoint: missing required key 'every'"),
+    ("", "checkpoint: {every: 5, evry: 3}\n", "did you mean 'every'?"),
+])
+def test_bad_checkpoint_and_access_control_keys(tmp_path: Path, zenoh: str, checkpoint: str,
+                                                message: str) -> None:
+    (tmp_path / "users.txt").write_text("fleet:pw\n")
+    with pytest.raises(ConfigError) as err:
+        load_fleet(_secure(tmp_path, zenoh, checkpoint))
+    assert message in str(err.value)
+    assert str(err.value).startswith(str(tmp_path / "fleet.yaml"))
