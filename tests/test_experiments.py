@@ -12,7 +12,7 @@ from alecsys_net.cli import main
 from alecsys_net.commands.experiment import scaled
 from alecsys_net.errors import ConfigError
 from alecsys_net.experiments.agents import DEFAULT_PARAMS, rule_length
-from alecsys_net.experiments.runner import run_experiment, run_one
+from alecsys_net.experiments.runner import run_experiment, run_one, signal_verdict
 from alecsys_net.experiments.spec import parse_experiment, resolve
 
 
@@ -95,6 +95,11 @@ configs:
     (("      - {name: test, cycles: 10, test: true, rp: play}\n", ""),
      "needs a test phase"),
     (("name: mine\n", ""), "missing required key 'name'"),
+    (("rp: play}", "rp: play, signal: true}"),
+     "configs[0].phases[0].signal: needs a basic CS as driver"),
+    (("rp: play}", "rp: play, signal: 1}"), "phases[0].signal: must be true or false, got 1"),
+    (("rp: play}", "rp: play, driver: hide}"),
+     "configs[0].phases[0]: driver 'hide' needs the switch architecture, not 'play-cs'"),
 ])
 def test_bad_experiment_files_name_the_problem(edit: tuple[str, str], message: str) -> None:
     text = GOOD.replace(*edit)
@@ -111,6 +116,44 @@ def test_bad_cs_parameter_names_key_path() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("goal, claims, move_ok, verdict", [
+    (True, True, True, True),      # hiding is the goal: claim control and hide well
+    (True, True, False, False),    # claimed, but the move was wrong
+    (True, False, True, False),    # a good move, but CS-switch was not told
+    (False, False, False, True),   # not the goal: only the bit counts, and it says "not me"
+    (False, True, True, False),    # claimed control when its behaviour is not wanted
+])
+def test_signal_verdict(goal: bool, claims: bool, move_ok: bool, verdict: bool) -> None:
+    assert signal_verdict(move_ok, goal, claims) is verdict
+
+
+SIGNAL = """
+name: signal
+runs: 1
+seed: 3
+curve_bin: 1000
+configs:
+  - name: trained
+    architecture: switch
+    phases:
+      - {name: train-hide, cycles: 2000, learn: [hide], driver: hide, rp: hide,
+         predator: episodic, episode: 30, signal: true}
+      - {name: check, cycles: 1000, driver: hide, rp: hide, predator: episodic, episode: 30,
+         signal: true}
+      - {name: test, cycles: 1, test: true}
+"""
+
+
+def test_cs_hide_learns_its_bit_to_cs_switch() -> None:
+    """After a signal phase the frozen CS-hide's verdicts (bit right, and the move too while
+    the predator is heard) are well above an untrained CS-hide's."""
+    trained = parse_experiment(SIGNAL).configs[0]
+    untrained = dataclasses.replace(trained, phases=trained.phases[1:])
+    before = run_one(untrained, 0, 3, curve_bin=1000).curve
+    after = run_one(trained, 0, 3, curve_bin=1000).curve
+    assert after[-1] >= before[-1] + 0.25, (before, after)
+
+
 def test_table1_full() -> None:
     """Table 1 as the paper ran it (20 runs, 1000 + 1000 cycles).  Thresholds: the paper's
     R&P ML=1 value 0.904; R&P above only-rewards at every ML length."""

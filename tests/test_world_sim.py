@@ -188,6 +188,16 @@ def test_predator_comes_and_goes_periodically() -> None:
     assert lengths == [50] * len(lengths)
 
 
+def test_episodic_predator_is_fixed_per_episode_and_heard_in_about_half() -> None:
+    world = World(WorldConfig(predator_mode="episodic"))
+    heard = []
+    for seed in range(200):
+        first = world.reset(seed).predator
+        assert all(world.step(1, 1).predator == first for _ in range(300))
+        heard.append(first)
+    assert 80 <= sum(heard) <= 120
+
+
 def test_state_dict_resumes_exactly_through_msgpack() -> None:
     a = World(CFG)
     a.reset(7)

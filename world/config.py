@@ -15,8 +15,8 @@ from alecsys_net.errors import ConfigError
 
 PlayJudge = Literal["approach", "move", "chase"]
 PLAY_JUDGES: tuple[str, ...] = ("approach", "move", "chase")
-PredatorMode = Literal["periodic", "never", "always"]
-PREDATOR_MODES: tuple[str, ...] = ("periodic", "never", "always")
+PredatorMode = Literal["periodic", "never", "always", "episodic"]
+PREDATOR_MODES: tuple[str, ...] = ("periodic", "never", "always", "episodic")
 
 
 @dataclass(frozen=True)
@@ -46,8 +46,10 @@ class WorldConfig:
     predator_jitter: int = 20
     """Each absence lasts period - duration +- jitter cycles, uniform (0 = strictly periodic)."""
     predator_mode: PredatorMode = "periodic"
-    """"periodic" (the paper's world), "never" (playing task only, Table 1) or "always" (to
-    train CS-hide alone with RP-hide, modular shaping)."""
+    """"periodic" (the paper's world), "never" (playing task only, Table 1), "always" (to
+    train CS-hide alone with RP-hide, modular shaping) or "episodic" (heard, or not, for a
+    whole episode, with probability 1/2 at each reset: CS-hide sees both situations while
+    it learns its bit to CS-switch)."""
     episode_length: int = 1000
     """Cycles before the Gymnasium environment truncates an episode."""
     play_judge: PlayJudge = "approach"

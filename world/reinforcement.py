@@ -59,7 +59,11 @@ class ReinforcementProgram:
 
     def __call__(self, outcome: StepOutcome) -> float:
         """The reinforcement for one move."""
-        if self.correct(outcome):
+        return self.reinforcement(self.correct(outcome))
+
+    def reinforcement(self, correct: bool) -> float:
+        """The reinforcement for a verdict: reward, punishment, or 0 under only-rewards."""
+        if correct:
             return float(self.reward)
         if self.policy is Policy.ONLY_REWARDS:
             return 0.0

@@ -73,7 +73,8 @@ class World:
 
     # --- public API -------------------------------------------------------------------------
     def reset(self, seed: int) -> Sensors:
-        """Start a new run: random mouse pose and light start/direction, predator absent."""
+        """Start a new run: random mouse pose and light start/direction, predator absent
+        (except in the "always" and "episodic" modes)."""
         cfg = self.config
         self._rng = np.random.default_rng(seed)
         self._pose = Pose(self._uniform(cfg.arena_width), self._uniform(cfg.arena_height),
@@ -84,6 +85,8 @@ class World:
         self._predator = cfg.predator_mode == "always"
         self._cycle = 0
         self._toggle_at = self._absence()
+        if cfg.predator_mode == "episodic":
+            self._predator = bool(self._rng.random() < 0.5)
         self._ready = True
         return self.sensors()
 

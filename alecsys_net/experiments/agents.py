@@ -30,12 +30,21 @@ are never the weakest and so are never replaced: the population silts up.  A sma
 (DESIGN.md: "try small values") fixes it: measured on the monolithic architecture, 2 runs of
 Table 3, global P 0.36 (0.0) -> 0.88-0.96 (0.001) -> 0.90-0.98 (0.005) -> 0.88-0.90 (0.02)."""
 
+SWITCH_LIFE_TAX = 0.001
+"""CS-switch hands control to CS-hide only while the predator is heard, 50 cycles in 200: at
+0.005 a rule that hands control to CS-hide loses half its strength in the 150 cycles between
+two appearances, is replaced by the GA or outbid by a general "give it to CS-play" rule, and
+the frozen CS-switch of the test session often keeps no such rule.  With 0.001 it keeps 86%.
+The higher specificity weight (a fully specific rule bids 4x a general one instead of 2x; SCS
+bids 3x for 4 specific bits) lets the exception win over the default (docs/experiments.md)."""
+
 DEFAULT_PARAMS: dict[str, ICSParams] = {
     "play-cs": ICSParams(k=6, tag_bits=2, effector_bits=4, population=300, life_tax=LIFE_TAX),
     "global": ICSParams(k=9, tag_bits=2, effector_bits=4, population=300, life_tax=LIFE_TAX),
     "play": ICSParams(k=5, tag_bits=0, effector_bits=4, population=100, life_tax=LIFE_TAX),
     "hide": ICSParams(k=6, tag_bits=0, effector_bits=4, population=100, life_tax=LIFE_TAX),
-    "switch": ICSParams(k=2, tag_bits=0, effector_bits=1, population=40, life_tax=LIFE_TAX),
+    "switch": ICSParams(k=2, tag_bits=0, effector_bits=1, population=40,
+                        life_tax=SWITCH_LIFE_TAX, b1=0.25, b2=0.75),
 }
 
 
@@ -59,6 +68,12 @@ class Agent(Protocol):
     def population_sha256(self) -> dict[str, str]: ...
 
     def close(self) -> None: ...
+
+
+class SignalSender(Protocol):
+    """An agent whose basic classifier systems send CS-switch a 1-bit message."""
+
+    def signal(self, driver: str) -> int: ...
 
 
 class Effector:
@@ -112,6 +127,10 @@ class SingleCS:
     def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
         self.member.reinforce(rewards[self.name], self.name in learning)
 
+    def signal(self, driver: str) -> int:
+        """This cycle's 1-bit message to CS-switch (a basic CS driving alone)."""
+        return _switch_bit(self.member.decision)
+
     def population_sha256(self) -> dict[str, str]:
         return {self.name: self.member.cs.population().sha256()}
 
@@ -155,6 +174,10 @@ class SwitchArchitecture:
         encode = encode_play if driver == "play" else encode_hide
         return SingleCS(driver, self.members[driver].cs, encode, effector)
 
+    def signal(self, driver: str) -> int:
+        """The 1-bit message basic CS ``driver`` sent to CS-switch this cycle."""
+        return _switch_bit(self.members[driver].decision)
+
     def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
         for name, member in self.members.items():
             member.reinforce(rewards[name], name in learning)
@@ -167,10 +190,10 @@ class SwitchArchitecture:
             m.cs.backend.close()
 
 
-def _switch_bit(decision: Decision) -> int:
+def _switch_bit(decision: Decision | None) -> int:
     """The basic CS's 1-bit message to CS-switch: the bit above the motor bits of its best
     winner's action (0 when nothing won)."""
-    return (decision.winners[0].action >> 4) & 1 if decision.winners else 0
+    return (decision.winners[0].action >> 4) & 1 if decision and decision.winners else 0
 
 
 class RandomAgent:

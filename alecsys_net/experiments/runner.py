@@ -25,6 +25,8 @@ from alecsys_net.experiments.agents import (
     Agent,
     CSBuilder,
     Effector,
+    SignalSender,
+    SingleCS,
     SwitchArchitecture,
     build_agent,
 )
@@ -180,9 +182,11 @@ def _play_phase(config: RunConfig, index: int, seed: int, agent: Agent, world: W
     for cycle in range(phase.cycles):
         if phase.episode and cycle and cycle % phase.episode == 0:
             sensors = world.reset(derive_seed(seed, "episode", index, cycle))
+        seen = sensors
         left, right = agent.act(sensors, phase.driver)
         outcome = world.step(left, right)
-        reward = trainer(outcome)
+        ok = _verdict(trainer, phase, agent, seen, outcome)
+        reward = trainer.reinforcement(ok)
         agent.reinforce(_everyone(reward), learning)
         sensors = outcome.sensors
         if keep_actions:
@@ -192,15 +196,31 @@ def _play_phase(config: RunConfig, index: int, seed: int, agent: Agent, world: W
             counter.record(outcome)
             if observer is not None:
                 observer(CycleEvent(config.name, config.name, phase.name, True, cycle,
-                                    left * 4 + right, reward, trainer.correct(outcome),
-                                    outcome, agent, world))
+                                    left * 4 + right, reward, ok, outcome, agent, world))
         else:
-            ok = trainer.correct(outcome)
             curve.append(ok)
             if observer is not None:
                 observer(CycleEvent(config.name, config.name, phase.name, False, cycle,
                                     left * 4 + right, reward, ok, outcome, agent, world))
     return world, sensors, curve, actions
+
+
+def signal_verdict(move_ok: bool, goal: bool, claims: bool) -> bool:
+    """The verdict in a `signal` phase.  The driving basic CS's bit to CS-switch must say
+    whether its behaviour is the goal in the situation it saw (``claims``): when it is, the
+    move is judged too; when it is not, the move does not matter, only the bit."""
+    return claims and move_ok if goal else not claims
+
+
+def _verdict(trainer: ReinforcementProgram, phase: Phase, agent: Agent, seen: Sensors,
+             outcome: StepOutcome) -> bool:
+    ok = trainer.correct(outcome)
+    if not phase.signal:
+        return ok
+    assert isinstance(agent, (SwitchArchitecture, SingleCS)), "signal needs a switch agent"
+    sender: SignalSender = agent
+    goal = seen.predator if phase.driver == "hide" else not seen.predator
+    return signal_verdict(ok, goal, sender.signal(phase.driver) == 1)
 
 
 def concurrent_groups(config: RunConfig) -> list[list[int]]:

@@ -28,12 +28,12 @@ from alecsys_net.yaml_where import (
     number,
     string,
 )
+from world.config import PREDATOR_MODES, PredatorMode
 
 Architecture = Literal["play-cs", "monolithic", "switch", "random", "q-learning"]
 ARCHITECTURES: tuple[str, ...] = ("play-cs", "monolithic", "switch", "random", "q-learning")
 Driver = Literal["play", "hide", "all"]
 RP = Literal["play", "hide", "global"]
-PredatorMode = Literal["periodic", "never", "always"]
 CS_NAMES = ("global", "play", "hide", "switch")
 
 
@@ -53,6 +53,10 @@ class Phase:
     """Restart the world (new random positions) every this many cycles (0: never)."""
     test: bool = False
     """A test session: P is measured here (learning should be off)."""
+    signal: bool = False
+    """Modular shaping of a basic CS's 1-bit message to CS-switch: the move is rewarded only
+    when the bit also says whether this CS's behaviour is the goal now (hide: the predator
+    is heard; play: it is not).  See docs/experiments.md."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,6 +164,10 @@ def _parse_config(m: dict[str, Any], where: _Where) -> RunConfig:
     phases = tuple(_parse_phase(p, pw.child(i)) for i, p in enumerate(phases_node))
     if not any(p.test for p in phases):
         raise pw.error("needs a test phase (test: true) where P is measured")
+    for i, phase in enumerate(phases):
+        if phase.driver != "all" and arch != "switch":
+            raise pw.child(i).error(f"driver {phase.driver!r} needs the switch architecture, "
+                                    f"not {arch!r}")
     cs = {}
     cs_node = m.get("cs", {}) or {}
     csw = where.child("cs", m)
@@ -198,17 +206,22 @@ def _parse_phase(node: Any, where: _Where) -> Phase:
         raise where.child("test", m).error(f"must be true or false, got {test!r}")
     if test and learn:
         raise where.child("learn", m).error("a test phase must not learn")
+    signal = m.get("signal", False)
+    if not isinstance(signal, bool):
+        raise where.child("signal", m).error(f"must be true or false, got {signal!r}")
+    driver = _choice(m.get("driver", "all"), ("play", "hide", "all"), where.child("driver", m))
+    if signal and driver == "all":
+        raise where.child("signal", m).error("needs a basic CS as driver (play or hide)")
     return Phase(name=_string(m["name"], where.child("name", m)),
                  cycles=_int(m["cycles"], where.child("cycles", m), 1),
                  learn=tuple(learn),
-                 driver=_choice(m.get("driver", "all"), ("play", "hide", "all"),  # type: ignore[arg-type]
-                                where.child("driver", m)),
+                 driver=driver,  # type: ignore[arg-type]
                  rp=_choice(m.get("rp", "global"), ("play", "hide", "global"),  # type: ignore[arg-type]
                             where.child("rp", m)),
                  predator=_choice(m.get("predator", "periodic"),  # type: ignore[arg-type]
-                                  ("periodic", "never", "always"), where.child("predator", m)),
+                                  PREDATOR_MODES, where.child("predator", m)),
                  episode=_int(m.get("episode", 0), where.child("episode", m), 0),
-                 test=test)
+                 test=test, signal=signal)
 
 
 _mapping = mapping

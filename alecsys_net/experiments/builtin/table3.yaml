@@ -1,9 +1,10 @@
 # Table 3 (and Tables 4-6) of the paper: the global task (play with the light; hide in the lair
 # while the predator is heard).  Rewards and punishments, ML=1.  Monolithic and holistic-switch
-# learn 15000 cycles; modular-switch trains CS-play (RP-play, no predator) and CS-hide (RP-hide,
-# predator always heard, the mouse restarted at random every 100 cycles), freezes them, then
-# trains CS-switch with the global RP: 2000 x 3 (short) or 5000 x 3 (long).  Then a 1000-cycle
-# test session with learning off.  20 runs each.
+# learn 15000 cycles; modular-switch trains CS-play (RP-play, no predator) and CS-hide (the
+# mouse restarted at random every 30 cycles, the predator heard in half the episodes; RP-hide
+# while it is heard, and its 1-bit message to CS-switch must say whether it is heard: `signal`),
+# freezes them, then trains CS-switch with the global RP: 2000 x 3 (short) or 5000 x 3 (long).
+# Then a 1000-cycle test session with learning off.  20 runs each.
 name: table3
 runs: 20
 seed: 1
@@ -23,14 +24,14 @@ configs:
     architecture: switch
     phases:
       - {name: train-play, cycles: 2000, learn: [play], driver: play, rp: play, predator: never}
-      - {name: train-hide, cycles: 2000, learn: [hide], driver: hide, rp: hide, predator: always, episode: 100}
+      - {name: train-hide, cycles: 2000, learn: [hide], driver: hide, rp: hide, predator: episodic, episode: 30, signal: true}
       - {name: train-switch, cycles: 2000, learn: [switch], rp: global}
       - {name: test, cycles: 1000, test: true, rp: global}
   - name: modular-switch-long
     architecture: switch
     phases:
       - {name: train-play, cycles: 5000, learn: [play], driver: play, rp: play, predator: never}
-      - {name: train-hide, cycles: 5000, learn: [hide], driver: hide, rp: hide, predator: always, episode: 100}
+      - {name: train-hide, cycles: 5000, learn: [hide], driver: hide, rp: hide, predator: episodic, episode: 30, signal: true}
       - {name: train-switch, cycles: 5000, learn: [switch], rp: global}
       - {name: test, cycles: 1000, test: true, rp: global}
   - name: random
