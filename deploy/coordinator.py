@@ -92,6 +92,8 @@ class CoordinatorService:
         try:
             reply = self._work(req)
         except Exception as exc:  # reported to the launcher, which stops the run
+            print(f"coordinator: request {req.seq} ({type(req).__name__}) failed: "
+                  f"{type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
             reply = encode(ErrorReply(req.seq, f"{type(exc).__name__}: {exc}"))
             self.stop.set()
         self.seq, self.last_reply = req.seq, reply

@@ -406,6 +406,8 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
             token.close()
             for spawner in [*spawners.values(), local]:
                 spawner.stop_all()
+            if supervisor is not None:
+                supervisor.shutdown()
     return result, timing
 
 

@@ -196,6 +196,9 @@ class Supervisor:
         self._steps_lock = threading.Lock()
         self._closed = threading.Event()
         self._threads: list[threading.Thread] = []
+        self._tokens: Any = None
+        self._spawner = ThreadPoolExecutor(max_workers=1, thread_name_prefix="spawn")
+        """Starts replacements; shut down only after every process was stopped."""
 
     # -- start and monitor -----------------------------------------------------------------
     def restore_argv(self, role: str) -> list[str]:
@@ -213,13 +216,19 @@ class Supervisor:
         """Start watching every local process and the units' liveliness tokens."""
         for role in self.commands:
             self._wait_exit(role)
+        self._tokens = self.transport.watch_liveliness(keys.ready_all(self.run))
         t = threading.Thread(target=self._watch_tokens, name="fleet-tokens", daemon=True)
         t.start()
         self._threads.append(t)
         self._write_manifest()
 
     def close(self) -> None:
+        """Stop reporting losses (the fleet is being stopped)."""
         self._closed.set()
+
+    def shutdown(self) -> None:
+        """After every process was stopped: end the thread that started replacements."""
+        self._spawner.shutdown(wait=False)
 
     def unit_of(self, role: str) -> _Unit:
         parts = role.split(".")
@@ -240,12 +249,16 @@ class Supervisor:
         t.start()
 
     def _watch_tokens(self) -> None:
+        """A unit's token vanished and is still gone (the drop of a replaced process's token
+        can arrive after its replacement's token: `_restart` waits until this watch holds the
+        new token, so that drop is seen while the key is alive again, and ignored)."""
         by_key = {u.ready_key: u for u in self.units.values()}
-        watch = self.transport.watch_liveliness(keys.ready_all(self.run))
+        watch = self._tokens
         try:
             while not self._closed.is_set():
                 ev = watch.recv(timeout=0.2)
-                if ev is not None and not ev[1] and ev[0] in by_key:
+                if ev is not None and not ev[1] and ev[0] in by_key \
+                        and ev[0] not in watch.alive():
                     unit = by_key[ev[0]]
                     if unit.ready:
                         self._fail(unit, unit.gen, unit.roles[0], "liveliness token gone")
@@ -355,7 +368,9 @@ class Supervisor:
             unit.failure = None
             unit.failed.clear()
             for role in unit.roles:
-                self.local.spawn(role, self.restore_argv(role))
+                # from one long-lived thread: PR_SET_PDEATHSIG fires when the *thread* that
+                # started a child ends (a phase thread of parallel training does)
+                self._spawner.submit(self.local.spawn, role, self.restore_argv(role)).result()
                 self._wait_exit(role)
             deadline = time.monotonic() + self.startup_timeout
             while unit.ready_key not in watch.alive():
@@ -366,6 +381,11 @@ class Supervisor:
                     raise AlecsysError(f"{unit.name} not ready {self.startup_timeout:g} s "
                                        f"after restart")
                 watch.recv(timeout=0.1)
+            while unit.ready_key not in self._tokens.alive():  # see _watch_tokens
+                if time.monotonic() > deadline:
+                    raise AlecsysError(f"{unit.name}: the launcher's token watch does not "
+                                       f"see the restarted unit")
+                watch.recv(timeout=0.05)
             unit.ready = True
             self._write_manifest()
         finally:

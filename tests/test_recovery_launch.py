@@ -154,3 +154,50 @@ def test_larger_run_each_kill_equals_undisturbed_launch(kill: str, tmp_path: Pat
     assert doc["results"] == ref["results"]
     print(kill, "recoveries:", json.dumps(doc["recoveries"]))
     wait_gone(run)
+
+
+@pytest.mark.slow
+def test_switch_parallel_training_kills_equal_in_process(tmp_path: Path) -> None:
+    """Three coordinators, two worlds trained at once (threads): a replacement started from a
+    phase thread must outlive it (PR_SET_PDEATHSIG is per thread)."""
+    run = f"recsw{secrets.token_hex(3)}"
+    roles = ["launcher", "environment"] + [r for cs, n in (("play", 2), ("hide", 2),
+                                                             ("switch", 1))
+                                           for r in [f"coordinator.{cs}",
+                                                     *(f"worker.{cs}.{i}" for i in range(n))]]
+    eps = "\n".join(f"    {r}: tcp/127.0.0.1:{free_port()}" for r in roles)
+    path = tmp_path / "switch.yaml"
+    path.write_text(f"""run: {run}
+output: {tmp_path}/out
+seed: 1
+zenoh:
+  endpoints:
+{eps}
+environment: {{kind: world}}
+architecture: switch
+parallel_training: true
+classifier_systems:
+  play:   {{population: 100, workers: 2}}
+  hide:   {{population: 100, workers: 2}}
+  switch: {{population: 40, workers: 1}}
+checkpoint: {{every: 50, dir: {tmp_path}/ckpt}}
+schedule:
+  - {{name: train-play, cycles: 200, learn: [play], driver: play, rp: play, predator: never}}
+  - {{name: train-hide, cycles: 200, learn: [hide], driver: hide, rp: hide,
+     predator: always, episode: 100}}
+  - {{name: train-switch, cycles: 200, learn: [switch], rp: global}}
+  - {{name: test, cycles: 200, test: true, rp: global}}
+""")
+    done = alecsys("launch", str(path), "--json", "--no-telemetry",
+                   "--kill", "coordinator:hide@150", "--kill", "environment@500",
+                   "--kill", "worker:switch.0@700", timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    doc = json.loads(done.stdout)
+    e = load_fleet(path).experiment
+    ref = run_one(e.configs[0], 0, e.seed, EngineSpec("inprocess", 2), e.curve_bin,
+                  parallel_training=True)
+    same_result(doc, ref)
+    assert [r["process"] for r in doc["recoveries"]] == ["coordinator.hide", "environment",
+                                                         "worker.switch.0"]
+    print("recoveries:", json.dumps(doc["recoveries"]))
+    wait_gone(run)
