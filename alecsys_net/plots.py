@@ -46,11 +46,23 @@ def learning_curves(path: str | Path, curves: Mapping[str, np.ndarray], title: s
     plt.close(fig)
 
 
+def _wrapped(label: str, width: int = 14) -> str:
+    """A long configuration name broken at its hyphens, so neighbouring labels do not touch."""
+    lines = [""]
+    for part in label.split("-"):
+        piece = part if not lines[-1] else f"-{part}"
+        if lines[-1] and len(lines[-1]) + len(piece) > width:
+            lines.append(part)
+        else:
+            lines[-1] += piece
+    return "\n".join(lines)
+
+
 def box_plots(path: str | Path, groups: Mapping[str, Sequence[float]], title: str,
               ylabel: str = "P") -> None:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
-    ax.boxplot(list(groups.values()), tick_labels=list(groups.keys()))
+    ax.boxplot(list(groups.values()), tick_labels=[_wrapped(name) for name in groups])
     ax.set(title=title, ylabel=ylabel)
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()

@@ -21,6 +21,6 @@ classifier_systems:
   switch: {population: 40, workers: 1, topology: tree:2}
 schedule:
   - {name: train-play, cycles: 2000, learn: [play], driver: play, rp: play, predator: never}
-  - {name: train-hide, cycles: 2000, learn: [hide], driver: hide, rp: hide, predator: always, episode: 100}
+  - {name: train-hide, cycles: 2000, learn: [hide], driver: hide, rp: hide, predator: episodic, episode: 30, signal: true}
   - {name: train-switch, cycles: 2000, learn: [switch], rp: global}
   - {name: test, cycles: 1000, test: true, rp: global}
