@@ -115,7 +115,6 @@ def test_bad_cs_parameter_names_key_path() -> None:
         parse_experiment(text)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("goal, claims, move_ok, verdict", [
     (True, True, True, True),      # hiding is the goal: claim control and hide well
     (True, True, False, False),    # claimed, but the move was wrong
@@ -154,6 +153,7 @@ def test_cs_hide_learns_its_bit_to_cs_switch() -> None:
     assert after[-1] >= before[-1] + 0.25, (before, after)
 
 
+@pytest.mark.slow
 def test_table1_full() -> None:
     """Table 1 as the paper ran it (20 runs, 1000 + 1000 cycles).  Thresholds: the paper's
     R&P ML=1 value 0.904; R&P above only-rewards at every ML length."""
