@@ -34,6 +34,9 @@ def register(subparsers: Any) -> None:
     h.add_argument("--name", required=True, help="this host's name in the fleet files")
     h.add_argument("--listen", action="append", required=True, metavar="EP",
                    help="Zenoh endpoint, e.g. tcp/0.0.0.0:7600")
+    h.add_argument("--stage-dir", metavar="DIR", help="where checkpoint files for "
+                   "replacements are staged (default: a temporary folder, removed at exit); "
+                   "credentials come from $ALECSYS_ZENOH_SECURITY, never the command line")
     h.set_defaults(handler=run_host)
 
     c = subparsers.add_parser("coordinator", help="one classifier system's coordinator over "
@@ -140,7 +143,7 @@ def resume_launch(folder: str, as_json: bool) -> int:
 def run_host(args: argparse.Namespace) -> int:
     from deploy.hostagent import run_host_agent
 
-    return run_host_agent(args.name, tuple(args.listen))
+    return run_host_agent(args.name, tuple(args.listen), args.stage_dir)
 
 
 def run_coordinator(args: argparse.Namespace) -> int:

@@ -34,12 +34,16 @@ from deploy.messages import (
     AckReply,
     CheckpointReply,
     CheckpointRequest,
+    ChunkReply,
+    ChunkRequest,
     CoordinatorRequest,
     DecideRequest,
     DecisionReply,
     ErrorReply,
     HashReply,
     HashRequest,
+    HeldCheckpointReply,
+    HoldCheckpointRequest,
     ReinforceRequest,
     StopRequest,
 )
@@ -74,6 +78,9 @@ class CoordinatorService:
         self.seq = 0
         self.last_reply = encode(AckReply(0))
         self.bad = 0
+        self.held: tuple[int, dict[str, bytes]] | None = None
+        """The last `HoldCheckpointRequest`'s (seq, files), until the next one; replaced
+        whole, so the chunk server (another thread) reads a consistent pair."""
 
     def resume_at(self, seq: int, last_reply: bytes) -> None:
         """Continue after request ``seq`` (restored from its checkpoint)."""
@@ -103,6 +110,24 @@ class CoordinatorService:
                 self.after_cycle()
         return reply
 
+    def chunk(self, sample: Sample) -> bytes:
+        """A piece of the held checkpoint (any thread: reads one immutable pair)."""
+        try:
+            req: ChunkRequest = decode(sample.payload, ChunkRequest)
+        except DecodeError as err:
+            self.bad += 1
+            return encode(ErrorReply(-1, f"bad request: {err}"))
+        held = self.held
+        if held is None or held[0] != req.seq:
+            return encode(ErrorReply(req.seq, f"checkpoint {req.seq} is not held (holding "
+                                     f"{held[0] if held else 'none'})"))
+        data = held[1].get(req.file)
+        if data is None or not 0 <= req.offset <= len(data):
+            return encode(ErrorReply(req.seq, f"no file {req.file!r} with offset {req.offset} "
+                                     f"in checkpoint {req.seq}"))
+        return encode(ChunkReply(req.seq, req.file, req.offset, len(data),
+                                 data[req.offset:req.offset + fleet_checkpoint.CHUNK]))
+
     def _work(self, req: CoordinatorRequest) -> bytes:
         if isinstance(req, DecideRequest):
             return encode(DecisionReply.of(req.seq, self.cs.decide(tuple(req.messages))))
@@ -115,6 +140,11 @@ class CoordinatorService:
         if isinstance(req, CheckpointRequest):
             cycle = fleet_checkpoint.write_cs_checkpoint(self.cs, req.seq, req.folder)
             return encode(CheckpointReply(req.seq, cycle))
+        if isinstance(req, HoldCheckpointRequest):
+            self.held = None  # one copy at a time: a big population is held only once
+            cycle, files = fleet_checkpoint.cs_checkpoint_files(self.cs, req.seq)
+            self.held = (req.seq, files)
+            return encode(HeldCheckpointReply(req.seq, cycle, fleet_checkpoint.file_list(files)))
         assert isinstance(req, StopRequest)
         self.stop.set()
         return encode(AckReply(req.seq))
@@ -158,12 +188,14 @@ def run_coordinator(cfg: CoordinatorConfig) -> int:
                 service.resume_at(restored.seq, encode(CheckpointReply(restored.seq,
                                                                        restored.state.cycle)))
             server = transport.serve(keys.cs_call(cfg.run, cfg.cs), service.handle)
+            chunks = transport.serve(keys.cs_checkpoint(cfg.run, cfg.cs), service.chunk)
             token = transport.declare_liveliness(keys.cs_ready(cfg.run, cfg.cs))
             try:
                 why = wait_while_launcher_lives(transport, keys.launcher(cfg.run), stop,
                                                 cfg.startup_timeout)
             finally:
                 token.close()
+                chunks.close()
                 server.close()
                 publisher.close()
                 watch.close()

@@ -6,15 +6,17 @@
   --slice`` loads).
 - The launcher's per-replication folder (`FleetStore`): ``manifest.msgpack`` (for every unit,
   the position of its checkpoint in its request journal, and the checkpoint itself: a
-  coordinator folder or a world state) and ``journal-<unit>.msgpack`` (the unit's requests and
-  replies in order, msgpack stream of ``[what, request, reply]``), plus ``result.json`` once
-  the replication is done.  ``manifest.msgpack`` is replaced atomically after the journals
-  were appended, so it never points past what is on disk.
+  coordinator folder or a world state; a coordinator on another host sends its folder's
+  files over Zenoh and the launcher writes them here) and ``journal-<unit>.msgpack`` (the
+  unit's requests and replies in order, msgpack stream of ``[what, request, reply]``), plus
+  ``result.json`` once the replication is done.  ``manifest.msgpack`` is replaced atomically
+  after the journals were appended, so it never points past what is on disk.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import io
 import os
 import shutil
@@ -27,12 +29,23 @@ import msgpack
 from alecsys_net.classifier_system import ClassifierSystem, CoordinatorState
 from alecsys_net.errors import PopulationFileError
 from alecsys_net.params import ICSParams
-from alecsys_net.persist import _state_from_dict, _state_to_dict, load_population, save_population
+from alecsys_net.persist import FORMAT as POPULATION_FORMAT
+from alecsys_net.persist import VERSION as POPULATION_VERSION
+from alecsys_net.persist import (
+    _state_from_dict,
+    _state_to_dict,
+    load_population,
+    population_to_dict,
+)
 
 CS_FORMAT = "alecsys-fleet-cs-checkpoint"
 MANIFEST_FORMAT = "alecsys-fleet-manifest"
 RUN_FORMAT = "alecsys-fleet-run"
 VERSION = 1
+CHUNK = 1 << 22
+"""Bytes per message when a checkpoint file crosses hosts (well under the codec's 64 MB)."""
+MAX_FILE = 1 << 32
+"""Largest checkpoint file accepted from another host (4 GiB)."""
 
 Entry = tuple[str, bytes, bytes]
 """One journal entry: (what: "call" | "reset" | "step", request bytes, reply bytes)."""
@@ -47,25 +60,60 @@ class CSCheckpoint:
     frozen: bool
 
 
-def write_cs_checkpoint(cs: ClassifierSystem, seq: int, folder: str) -> int:
-    """Flush, checkpoint every worker's slice, write the folder (via a temporary one);
-    the CS's cycle."""
+def cs_checkpoint_files(cs: ClassifierSystem, seq: int) -> tuple[int, dict[str, bytes]]:
+    """Flush and checkpoint every worker's slice: the CS's cycle and the folder's files
+    (``coordinator.msgpack``, ``slice-<i>.msgpack``) as bytes, to write here or send."""
     state = cs.snapshot()
     doc_state = _state_to_dict(state)
     slices = cs.backend.checkpoint(state.cycle)  # type: ignore[attr-defined]
+    files = {f"slice-{i}.msgpack": msgpack.packb(
+        {"format": POPULATION_FORMAT, "version": POPULATION_VERSION,
+         "population": population_to_dict(pop)}, use_bin_type=True)
+        for i, pop in enumerate(slices)}
+    doc = {"format": CS_FORMAT, "version": VERSION, "seq": seq, "cycle": state.cycle,
+           "params": dataclasses.asdict(cs.params), "seed": cs.seed, "workers": len(slices),
+           "frozen": bool(cs.frozen), "coordinator": doc_state}
+    files["coordinator.msgpack"] = msgpack.packb(doc, use_bin_type=True)
+    return state.cycle, files
+
+
+def write_folder(folder: str | Path, files: dict[str, bytes]) -> None:
+    """Write ``files`` as ``folder`` via a temporary sibling, so a reader never sees half a
+    checkpoint (``os.replace`` of the whole folder)."""
     target = Path(folder)
     tmp = target.with_name(f".{target.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    for i, pop in enumerate(slices):
-        save_population(tmp / f"slice-{i}.msgpack", pop)
-    doc = {"format": CS_FORMAT, "version": VERSION, "seq": seq, "cycle": state.cycle,
-           "params": dataclasses.asdict(cs.params), "seed": cs.seed, "workers": len(slices),
-           "frozen": bool(cs.frozen), "coordinator": doc_state}
-    (tmp / "coordinator.msgpack").write_bytes(msgpack.packb(doc, use_bin_type=True))
+    for name, data in files.items():
+        (tmp / name).write_bytes(data)
     shutil.rmtree(target, ignore_errors=True)
     os.replace(tmp, target)
-    return state.cycle
+
+
+def write_cs_checkpoint(cs: ClassifierSystem, seq: int, folder: str) -> int:
+    """Flush, checkpoint every worker's slice, write the folder (via a temporary one);
+    the CS's cycle."""
+    cycle, files = cs_checkpoint_files(cs, seq)
+    write_folder(folder, files)
+    return cycle
+
+
+def file_list(files: dict[str, bytes]) -> list[tuple[str, int, str]]:
+    """(name, size, sha256) of each file, sorted: what a fetched copy is checked against."""
+    return [(n, len(d), hashlib.sha256(d).hexdigest()) for n, d in sorted(files.items())]
+
+
+def check_file_list(listing: list[tuple[str, int, str]], workers: int) -> None:
+    """A held checkpoint's listing names exactly the folder's files, each of a sane size."""
+    want = {"coordinator.msgpack", *(f"slice-{i}.msgpack" for i in range(workers))}
+    names = [n for n, _, _ in listing]
+    if sorted(names) != sorted(want):
+        raise PopulationFileError(f"held checkpoint lists {sorted(names)}, expected "
+                                  f"{sorted(want)}")
+    for name, size, digest in listing:
+        if not 0 < size <= MAX_FILE or len(digest) != 64:
+            raise PopulationFileError(f"held checkpoint file {name}: size {size} or sha256 "
+                                      f"{digest!r} out of range")
 
 
 def read_cs_checkpoint(folder: str, params: ICSParams, seed: int, workers: int) -> CSCheckpoint:
@@ -127,7 +175,9 @@ class UnitMark:
 class Manifest:
     units: dict[str, UnitMark] = field(default_factory=dict)
     pids: list[int] = field(default_factory=list)
-    """The processes of the fleet (a resume waits until they are gone)."""
+    """The fleet's local processes (a resume waits until they are gone)."""
+    run: str = ""
+    """The fleet's run name (a resume asks the host agents to stop what is left of it)."""
 
 
 class FleetStore:
@@ -177,7 +227,7 @@ class FleetStore:
         raise PopulationFileError(f"{path}: {len(out)} entries, the manifest says {count}")
 
     def write_manifest(self, m: Manifest) -> None:
-        doc = {"format": MANIFEST_FORMAT, "version": VERSION, "pids": m.pids,
+        doc = {"format": MANIFEST_FORMAT, "version": VERSION, "pids": m.pids, "run": m.run,
                "units": {k: dataclasses.asdict(v) for k, v in m.units.items()}}
         tmp = self.root / ".manifest.msgpack.tmp"
         tmp.write_bytes(msgpack.packb(doc, use_bin_type=True))
@@ -191,7 +241,10 @@ class FleetStore:
         units, pids = doc.get("units"), doc.get("pids")
         if not isinstance(units, dict) or not isinstance(pids, list):
             raise PopulationFileError(f"{path}: units must be a map and pids a list")
-        out = Manifest(pids=[int(p) for p in pids])
+        run = doc.get("run", "")
+        if not isinstance(run, str):
+            raise PopulationFileError(f"{path}: run must be a string")
+        out = Manifest(pids=[int(p) for p in pids], run=run)
         names = {f.name for f in dataclasses.fields(UnitMark)}
         for name, mark in units.items():
             if not isinstance(mark, dict) or set(mark) != names:

@@ -35,3 +35,18 @@ def world_run(run: str, slot: int) -> str:
 def host(name: str, what: str) -> str:
     """Host agent ``name``: spawn, status, stop (request/reply) and alive (liveliness)."""
     return f"alecsys/host/{name}/{what}"
+
+
+def cs_checkpoint(run: str, cs: str) -> str:
+    """Launcher -> coordinator of ``cs`` on another host: chunks of its held checkpoint."""
+    return f"alecsys/{run}/{cs}/service/checkpoint"
+
+
+def host_proc(name: str, run: str, role: str) -> str:
+    """Liveliness token that host agent ``name`` holds while it runs ``role`` of ``run``
+    (dropped when the process is reaped: the launcher's exit watch for remote processes)."""
+    return f"alecsys/host/{name}/proc/{run}/{role}"
+
+
+def host_procs(run: str) -> str:
+    return f"alecsys/host/*/proc/{run}/*"

@@ -337,21 +337,22 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
         local.extra_env[SECURITY_ENV] = json.dumps(security)
     timing = LaunchTiming(processes=len(commands), resumed=manifest is not None)
     supervisor: Supervisor | None = None
+    placement = {role: p.host for role, p in fleet.processes.items()
+                 if role != "launcher" and fleet.hosts[p.host].remote}
     with ZenohTransport(zcfg) as transport:
-        spawners: dict[str, Spawner] = {n: RemoteSpawner(transport, n, run)
-                                        for n in remote_hosts}
+        agents = {n: RemoteSpawner(transport, n, run, sorted(security)) for n in remote_hosts}
+        spawners: dict[str, Spawner] = dict(agents)
         token = transport.declare_liveliness(keys.launcher(run))
         try:
             if store is not None:
                 assert fleet.checkpoint is not None
-                if remote_hosts:
-                    raise LaunchError("checkpoints and recovery are for fleets on this host "
-                                      "only (yet); remove the checkpoint section or the "
-                                      "remote hosts")
                 supervisor = Supervisor(transport, run, commands, local, store,
                                         fleet.checkpoint.every, list(kills), say,
-                                        startup_timeout, manifest)
+                                        startup_timeout, manifest, agents, placement)
             _wait_agents(transport, remote_hosts, fleet, min(startup_timeout, 15.0))
+            if manifest is not None and manifest.run:
+                for name in sorted(remote_hosts):  # what is left of the dead launch's fleet
+                    RemoteSpawner(transport, name, manifest.run).stop_all()
             for role, argv in commands.items():
                 host = fleet.processes[role].host
                 spawners.get(host, local).spawn(

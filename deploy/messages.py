@@ -2,8 +2,11 @@
 
 Coordinator calls (``alecsys/<run>/<cs>/service/call``, request/reply) carry a sequence number;
 the coordinator serves them strictly in order, answers a repeated number from its cache (a
-retried request is harmless) and refuses a gap.  Host-agent calls
-(``alecsys/host/<name>/{spawn,stop}``) start and stop the processes placed on that host.
+retried request is harmless) and refuses a gap.  A coordinator on another host than the
+launcher holds its checkpoint in memory (`HoldCheckpointRequest`) and the launcher fetches it
+in chunks (``.../service/checkpoint``, `ChunkRequest`).  Host-agent calls
+(``alecsys/host/<name>/{spawn,status,stop,kill,stage}``) start, watch and stop the processes
+placed on that host, and stage checkpoint files there for their replacements.
 """
 
 from __future__ import annotations
@@ -54,9 +57,20 @@ class CheckpointRequest:
     folder: str
 
 
+@message("alecsys.deploy.hold_checkpoint", version=DEPLOY_VERSION)
+@dataclass(frozen=True, slots=True)
+class HoldCheckpointRequest:
+    """At a cycle boundary: take the checkpoint (the same files as `CheckpointRequest`) but
+    keep it in memory, for the launcher to fetch (the coordinator runs on another host, whose
+    disk the launcher cannot read); it is held until the next one."""
+
+    seq: int
+
+
 CoordinatorRequest = DecideRequest | ReinforceRequest | HashRequest | StopRequest | \
-    CheckpointRequest
-REQUEST_TYPES = (DecideRequest, ReinforceRequest, HashRequest, StopRequest, CheckpointRequest)
+    CheckpointRequest | HoldCheckpointRequest
+REQUEST_TYPES = (DecideRequest, ReinforceRequest, HashRequest, StopRequest, CheckpointRequest,
+                 HoldCheckpointRequest)
 
 
 @message("alecsys.deploy.decision", version=DEPLOY_VERSION)
@@ -103,6 +117,37 @@ class CheckpointReply:
     cycle: int
 
 
+@message("alecsys.deploy.held", version=DEPLOY_VERSION)
+@dataclass(frozen=True, slots=True)
+class HeldCheckpointReply:
+    """The checkpoint of request ``seq`` is held; the CS is at ``cycle``.  ``files``:
+    (name, size, sha256 hex) of every file, so the fetched copy can be checked."""
+
+    seq: int
+    cycle: int
+    files: list[tuple[str, int, str]]
+
+
+@message("alecsys.deploy.chunk", version=DEPLOY_VERSION)
+@dataclass(frozen=True, slots=True)
+class ChunkRequest:
+    """Bytes of a held checkpoint's ``file`` from ``offset`` (at most `CHUNK`)."""
+
+    seq: int
+    file: str
+    offset: int
+
+
+@message("alecsys.deploy.chunk_reply", version=DEPLOY_VERSION)
+@dataclass(frozen=True, slots=True)
+class ChunkReply:
+    seq: int
+    file: str
+    offset: int
+    total: int
+    data: bytes
+
+
 @message("alecsys.deploy.error", version=DEPLOY_VERSION)
 @dataclass(frozen=True, slots=True)
 class ErrorReply:
@@ -112,14 +157,18 @@ class ErrorReply:
     reason: str
 
 
-@message("alecsys.deploy.spawn", version=DEPLOY_VERSION)
+@message("alecsys.deploy.spawn", version=2)
 @dataclass(frozen=True, slots=True)
 class SpawnRequest:
-    """Start ``alecsys ARGV...`` on the agent's host for run ``run`` (role names it in logs)."""
+    """Start ``alecsys ARGV...`` on the agent's host for run ``run`` (role names it in logs).
+    ``security``: the names (never the values) of the fleet's access-control fields; the
+    agent refuses unless it was started with the same ones, because its children get the
+    agent's own credentials (version 2: version 1 had no such check)."""
 
     run: str
     role: str
     argv: list[str]
+    security: list[str]
 
 
 @message("alecsys.deploy.spawned", version=DEPLOY_VERSION)
@@ -149,6 +198,47 @@ class StopRunRequest:
     """Stop (TERM, then KILL) and reap every process of run ``run`` on this host."""
 
     run: str
+
+
+@message("alecsys.deploy.kill", version=DEPLOY_VERSION)
+@dataclass(frozen=True, slots=True)
+class KillRequest:
+    """SIGKILL and reap these roles of run ``run`` on this host (what is left of a lost
+    unit, or fault injection); the reply comes once they are reaped."""
+
+    run: str
+    roles: list[str]
+
+
+@message("alecsys.deploy.killed", version=DEPLOY_VERSION)
+@dataclass(frozen=True, slots=True)
+class KilledReply:
+    roles: list[str]
+    """The roles that were running and are now reaped."""
+
+
+@message("alecsys.deploy.stage", version=DEPLOY_VERSION)
+@dataclass(frozen=True, slots=True)
+class StageRequest:
+    """Part of a checkpoint file for a replacement on the agent's host: ``data`` goes at
+    ``offset`` of ``folder/file`` (relative names, checked) under the agent's staging folder
+    for run ``run``; chunks come in order, and the last one (offset + len(data) == total)
+    is checked against ``sha256`` before the file appears under its name."""
+
+    run: str
+    folder: str
+    file: str
+    offset: int
+    total: int
+    sha256: str
+    data: bytes
+
+
+@message("alecsys.deploy.staged", version=DEPLOY_VERSION)
+@dataclass(frozen=True, slots=True)
+class StagedReply:
+    path: str
+    """The folder's absolute path on the agent's host (for ``--restore`` / ``--slice``)."""
 
 
 @message("alecsys.deploy.host_error", version=DEPLOY_VERSION)

@@ -10,6 +10,7 @@ file whose tail explains a failed start.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import signal
 import subprocess
@@ -24,10 +25,15 @@ from alecsys_net.errors import AlecsysError
 from alecsys_net.transport import Transport
 from deploy import keys
 from deploy.child import PARENT_ENV
+from deploy.fleet_checkpoint import CHUNK
 from deploy.messages import (
     HostErrorReply,
+    KilledReply,
+    KillRequest,
     SpawnReply,
     SpawnRequest,
+    StagedReply,
+    StageRequest,
     StatusReply,
     StatusRequest,
     StopRunRequest,
@@ -110,12 +116,15 @@ class LocalSpawner:
 
 
 class RemoteSpawner:
-    """Processes on another machine, started by its `alecsys host` agent."""
+    """Processes on another machine, started by its `alecsys host` agent.  ``security``:
+    the names of the fleet's access-control fields (the agent must have the same)."""
 
-    def __init__(self, transport: Transport, host: str, run: str) -> None:
+    def __init__(self, transport: Transport, host: str, run: str,
+                 security: list[str] | None = None) -> None:
         self.transport = transport
         self.host = host
         self.run = run
+        self.security = sorted(security or [])
 
     def _call(self, what: str, request: Any, kind: type, timeout: float = 10.0) -> Any:
         try:
@@ -128,7 +137,29 @@ class RemoteSpawner:
         return reply
 
     def spawn(self, role: str, argv: list[str]) -> None:
-        self._call("spawn", SpawnRequest(self.run, role, argv), SpawnReply)
+        self._call("spawn", SpawnRequest(self.run, role, argv, self.security), SpawnReply)
+
+    def kill(self, roles: list[str]) -> list[str]:
+        """SIGKILL and reap these roles there; the ones that were running."""
+        reply: KilledReply = self._call("kill", KillRequest(self.run, roles), KilledReply,
+                                        timeout=20.0)
+        return list(reply.roles)
+
+    def stage(self, folder: Path, rel: str) -> str:
+        """Copy the checkpoint folder ``folder`` to the agent (as ``rel`` under its staging
+        folder for this run), in checked chunks; its path there."""
+        path = ""
+        for file in sorted(folder.iterdir()):
+            data = file.read_bytes()
+            digest = hashlib.sha256(data).hexdigest()
+            for offset in range(0, max(len(data), 1), CHUNK):
+                reply: StagedReply = self._call("stage", StageRequest(
+                    self.run, rel, file.name, offset, len(data), digest,
+                    data[offset:offset + CHUNK]), StagedReply, timeout=60.0)
+                path = reply.path
+        if not path:
+            raise SpawnError(f"host agent {self.host!r}: nothing to stage in {folder}")
+        return path
 
     def exited(self) -> list[tuple[str, int, str]]:
         reply: StatusReply = self._call("status", StatusRequest(self.run), StatusReply)

@@ -7,17 +7,22 @@ The fleet's state lives in *units*: one per classifier system (its coordinator a
 request and its reply, in order.
 
 - **Checkpoint** (every C cycles of each CS, every C steps of each world): a coordinator writes
-  its state and its workers' slices (`CheckpointRequest`, in its request sequence); a world's
-  state is read with a state request.  The launcher appends the journal to disk and then
+  its state and its workers' slices (`CheckpointRequest`, in its request sequence) into the
+  launcher's folder, or, on another host, holds them (`HoldCheckpointRequest`) and the
+  launcher fetches them in checked chunks and writes the same folder; a world's state is read
+  with a state request.  The launcher appends the journal to disk and then
   replaces the manifest, which records, per unit, the checkpoint and its journal position.
   The journal positions make the units' checkpoints one consistent cut without stopping the
   fleet.
-- **Detection**: a thread per local process waits for its exit; a liveliness watch sees a
-  coordinator's or the environment's token vanish (a coordinator whose worker died answers
-  with an error and exits).
+- **Detection**: a thread per local process waits for its exit; a host agent holds a token
+  per process it runs and drops it when the process is reaped; a liveliness watch sees those
+  and a coordinator's or the environment's token vanish (a coordinator whose worker died
+  answers with an error and exits).
 - **Recovery** of a unit (in the thread whose call failed, or the next one to call it): kill
   what is left of it, start it again from its checkpoint (``alecsys coordinator --restore``,
-  ``alecsys worker --slice``; a world is reset to the saved configuration and loaded), re-send
+  ``alecsys worker --slice``; for a process on another host, through its agent, after the
+  checkpoint folder was staged there; a world is reset to the saved configuration and
+  loaded), re-send
   the journal's requests since the checkpoint and check that every reply is the same bytes,
   then send the call that failed.  The experiment runner never sees the loss.
 - **Resume** of a whole replication after the launcher died: every unit starts from its
@@ -29,12 +34,13 @@ request and its reply, in order.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import shutil
 import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -45,20 +51,31 @@ from alecsys_net.codec import decode, encode
 from alecsys_net.errors import AlecsysError
 from alecsys_net.transport import Transport
 from deploy import keys
-from deploy.fleet_checkpoint import Entry, FleetStore, Manifest, UnitMark
+from deploy.fleet_checkpoint import (
+    Entry,
+    FleetStore,
+    Manifest,
+    UnitMark,
+    check_file_list,
+    write_folder,
+)
 from deploy.messages import (
     AckReply,
     CheckpointReply,
     CheckpointRequest,
+    ChunkReply,
+    ChunkRequest,
     DecideRequest,
     DecisionReply,
     ErrorReply,
     HashReply,
     HashRequest,
+    HeldCheckpointReply,
+    HoldCheckpointRequest,
     ReinforceRequest,
     StopRequest,
 )
-from deploy.spawner import LocalSpawner
+from deploy.spawner import LocalSpawner, RemoteSpawner
 from world.config import WorldConfig
 from world.messages import (
     ResetReply,
@@ -167,8 +184,17 @@ class Supervisor:
     def __init__(self, transport: Transport, run: str, commands: dict[str, list[str]],
                  local: LocalSpawner, store: FleetStore, every: int, kills: list[Kill],
                  say: Callable[[str], None], startup_timeout: float = 60.0,
-                 resumed: Manifest | None = None) -> None:
+                 resumed: Manifest | None = None,
+                 remote: Mapping[str, RemoteSpawner] | None = None,
+                 placement: Mapping[str, str] | None = None) -> None:
         self.transport, self.run, self.commands, self.local = transport, run, commands, local
+        self.remote = dict(remote or {})
+        """Host agents by host name."""
+        self.placement = dict(placement or {})
+        """Role -> remote host, for every process a host agent runs (the rest is local)."""
+        self._staged: dict[tuple[str, str], str] = {}
+        """(host, local checkpoint folder) -> its staged copy's path on that host."""
+        self._procs: Any = None
         self.store, self.every, self.say = store, every, say
         self.startup_timeout = startup_timeout
         self.kills = sorted(kills, key=lambda k: k.cycle)
@@ -208,9 +234,24 @@ class Supervisor:
         if parts[0] in ("coordinator", "worker"):
             mark = self.manifest.units.get(f"cs.{parts[1]}")
             if mark is not None and mark.folder is not None:
-                argv += ["--restore", mark.folder] if parts[0] == "coordinator" else \
-                    ["--slice", str(Path(mark.folder) / f"slice-{parts[2]}.msgpack")]
+                folder = mark.folder
+                host = self.placement.get(role)
+                if host is not None:  # another host: the folder must be copied there first
+                    folder = self._stage(host, Path(mark.folder))
+                argv += ["--restore", folder] if parts[0] == "coordinator" else \
+                    ["--slice", str(Path(folder) / f"slice-{parts[2]}.msgpack")]
         return argv
+
+    def _stage(self, host: str, folder: Path) -> str:
+        """The checkpoint folder's copy on ``host`` (copied once per folder and host)."""
+        key = (host, str(folder))
+        if key not in self._staged:
+            t0 = time.perf_counter()
+            self._staged[key] = self.remote[host].stage(folder,
+                                                        f"{folder.parent.name}/{folder.name}")
+            self.say(f"staged {folder.parent.name}/{folder.name} on host {host} in "
+                     f"{time.perf_counter() - t0:.2f} s")
+        return self._staged[key]
 
     def watch(self) -> None:
         """Start watching every local process and the units' liveliness tokens."""
@@ -220,6 +261,11 @@ class Supervisor:
         t = threading.Thread(target=self._watch_tokens, name="fleet-tokens", daemon=True)
         t.start()
         self._threads.append(t)
+        if self.placement:
+            self._procs = self.transport.watch_liveliness(keys.host_procs(self.run))
+            t = threading.Thread(target=self._watch_procs, name="fleet-procs", daemon=True)
+            t.start()
+            self._threads.append(t)
         self._write_manifest()
 
     def close(self) -> None:
@@ -264,6 +310,39 @@ class Supervisor:
                         self._fail(unit, unit.gen, unit.roles[0], "liveliness token gone")
         finally:
             watch.close()
+
+    def _watch_procs(self) -> None:
+        """A host agent dropped a remote process's token: it exited and was reaped (a kill
+        during a restart happens while the unit is not ready, and is ignored; the agent
+        drops the old token before it declares the replacement's, and the launcher sees
+        them in that order)."""
+        watch = self._procs
+        try:
+            while not self._closed.is_set():
+                ev = watch.recv(timeout=0.2)
+                if ev is None or ev[1] or ev[0] in watch.alive():
+                    continue
+                role = ev[0].rsplit("/", 1)[-1]
+                if role in self.placement:
+                    unit = self.unit_of(role)
+                    if unit.ready:
+                        self._fail(unit, unit.gen, role,
+                                   f"exited on host {self.placement[role]}")
+        finally:
+            watch.close()
+
+    def _proc_key(self, role: str) -> str:
+        return keys.host_proc(self.placement[role], self.run, role)
+
+    def _kill(self, roles: list[str]) -> None:
+        """SIGKILL and reap these roles, here and through their host agents."""
+        self.local.kill([r for r in roles if r not in self.placement])
+        for host in sorted({self.placement[r] for r in roles if r in self.placement}):
+            self.remote[host].kill([r for r in roles if self.placement.get(r) == host])
+
+    def _spawn(self, role: str, argv: list[str]) -> None:
+        host = self.placement.get(role)
+        (self.local if host is None else self.remote[host]).spawn(role, argv)
 
     def _fail(self, unit: _Unit, gen: int, role: str, how: str) -> None:
         now = time.monotonic()
@@ -312,14 +391,20 @@ class Supervisor:
             if kill.role == "launcher":
                 self.say(f"--kill: SIGKILL the launcher before step {self.steps}")
                 os.kill(os.getpid(), signal.SIGKILL)
+            host = self.placement.get(kill.role)
             proc = self.local.procs.get(kill.role)
-            if proc is None:
-                raise RecoveryError(f"--kill: no local process {kill.role!r} (roles: "
+            if proc is None and host is None:
+                raise RecoveryError(f"--kill: no process {kill.role!r} (roles: "
                                     f"{', '.join(self.commands)})")
-            self.say(f"--kill: SIGKILL {kill.role} before step {self.steps}")
+            where = f" on host {host}" if host else ""
+            self.say(f"--kill: SIGKILL {kill.role}{where} before step {self.steps}")
             self.killed_at[kill.role] = time.monotonic()
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(proc.pid, signal.SIGKILL)
+            if host is not None:
+                self.remote[host].kill([kill.role])
+            else:
+                assert proc is not None
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(proc.pid, signal.SIGKILL)
 
     # -- recovery --------------------------------------------------------------------------
     def _recover(self, unit: _Unit) -> None:
@@ -361,7 +446,7 @@ class Supervisor:
         try:
             unit.ready = False
             unit.gen += 1
-            self.local.kill(unit.roles)
+            self._kill(unit.roles)
             deadline = time.monotonic() + 5.0
             while unit.ready_key in watch.alive() and time.monotonic() < deadline:
                 watch.recv(timeout=0.05)
@@ -370,10 +455,17 @@ class Supervisor:
             for role in unit.roles:
                 # from one long-lived thread: PR_SET_PDEATHSIG fires when the *thread* that
                 # started a child ends (a phase thread of parallel training does)
-                self._spawner.submit(self.local.spawn, role, self.restore_argv(role)).result()
+                self._spawner.submit(self._spawn, role, self.restore_argv(role)).result()
                 self._wait_exit(role)
+            remote = [self._proc_key(r) for r in unit.roles if r in self.placement]
+            seen: set[str] = set()
             deadline = time.monotonic() + self.startup_timeout
             while unit.ready_key not in watch.alive():
+                alive = self._procs.alive() if remote else set()
+                gone = [k for k in seen if k not in alive]
+                seen.update(k for k in remote if k in alive)
+                if gone:
+                    raise AlecsysError(f"{gone[0].rsplit('/', 1)[-1]} exited during restart")
                 if unit.failure is not None:
                     raise AlecsysError(f"{unit.failure.role} exited during restart "
                                        f"({unit.failure.how})")
@@ -381,7 +473,8 @@ class Supervisor:
                     raise AlecsysError(f"{unit.name} not ready {self.startup_timeout:g} s "
                                        f"after restart")
                 watch.recv(timeout=0.1)
-            while unit.ready_key not in self._tokens.alive():  # see _watch_tokens
+            while unit.ready_key not in self._tokens.alive() or (  # see _watch_tokens
+                    remote and not set(remote) <= self._procs.alive()):  # and _watch_procs
                 if time.monotonic() > deadline:
                     raise AlecsysError(f"{unit.name}: the launcher's token watch does not "
                                        f"see the restarted unit")
@@ -444,6 +537,9 @@ class Supervisor:
         name = f"cs.{cs}"
         t0 = time.perf_counter()
         folder = str(self.store.cs_folder(cs, seq).resolve())
+        if f"coordinator.{cs}" in self.placement:
+            self._checkpoint_remote_cs(cs, seq, folder, t0)
+            return
         data, replayed = self.call(name, name, keys.cs_call(self.run, cs), "call",
                                    encode(CheckpointRequest(seq, folder)), 120.0,
                                    _check_cs(CheckpointReply))
@@ -451,6 +547,63 @@ class Supervisor:
             return
         reply: CheckpointReply = decode(data, CheckpointReply)
         self._mark(name, UnitMark(0, reply.cycle, folder=folder), t0)
+
+    def _checkpoint_remote_cs(self, cs: str, seq: int, folder: str, t0: float) -> None:
+        """The coordinator is on another host: it holds the checkpoint, the launcher fetches
+        and writes it.  If the unit is lost before the fetch is done, it is recovered (the
+        replay repeats the hold request, and its reply, with every file's sha256, must be
+        the same) and the fetch starts again."""
+        name = f"cs.{cs}"
+        unit = self.units[name]
+        with unit.lock:
+            data, replayed = self.call(name, name, keys.cs_call(self.run, cs), "call",
+                                       encode(HoldCheckpointRequest(seq)), 120.0,
+                                       _check_cs(HeldCheckpointReply))
+            if replayed:
+                return
+            reply: HeldCheckpointReply = decode(data, HeldCheckpointReply)
+            workers = sum(r.startswith(f"worker.{cs}.") for r in self.commands)
+            check_file_list(reply.files, workers)
+            for _attempt in range(MAX_RECOVERIES):
+                if unit.failure is not None:
+                    self._recover(unit)
+                try:
+                    files = self._fetch(cs, reply)
+                    break
+                except RecoveryError:
+                    raise
+                except Exception:
+                    if unit.failed.wait(FAIL_WAIT):
+                        continue
+                    raise
+            else:
+                raise RecoveryError(f"{name}: lost {MAX_RECOVERIES} times, giving up")
+            write_folder(folder, files)
+            self._mark(name, UnitMark(0, reply.cycle, folder=folder), t0)
+
+    def _fetch(self, cs: str, held: HeldCheckpointReply) -> dict[str, bytes]:
+        """Every file of a held checkpoint, in chunks, each checked against the listing."""
+        key = keys.cs_checkpoint(self.run, cs)
+        out: dict[str, bytes] = {}
+        for file, size, digest in held.files:
+            buf = bytearray()
+            while len(buf) < size:
+                data = self.transport.request(key, encode(ChunkRequest(held.seq, file,
+                                                                       len(buf))), 60.0)
+                chunk: Any = decode(data, (ChunkReply, ErrorReply))
+                if isinstance(chunk, ErrorReply):
+                    raise AlecsysError(f"coordinator {cs}: {chunk.reason}")
+                if (chunk.seq, chunk.file, chunk.offset, chunk.total) != (
+                        held.seq, file, len(buf), size) or not chunk.data:
+                    raise AlecsysError(f"coordinator {cs}: chunk of {chunk.file!r} at "
+                                       f"{chunk.offset} (total {chunk.total}) does not "
+                                       f"continue {file!r} at {len(buf)} of {size}")
+                buf += chunk.data
+            if len(buf) != size or hashlib.sha256(buf).hexdigest() != digest:
+                raise AlecsysError(f"coordinator {cs}: checkpoint file {file} does not match "
+                                   f"its sha256")
+            out[file] = bytes(buf)
+        return out
 
     def checkpoint_world(self, slot: int, config: WorldConfig) -> None:
         name = f"world.{slot}"
@@ -481,6 +634,7 @@ class Supervisor:
 
     def _write_manifest(self) -> None:
         self.manifest.pids = self.local.pids
+        self.manifest.run = self.run
         self.store.write_manifest(self.manifest)
 
 
