@@ -210,6 +210,8 @@ class HostAgent:
         if r is None:
             if busy is not None:
                 busy.wait(30.0)
+            else:
+                shutil.rmtree(self.stage_root / run, ignore_errors=True)
             return
         assert busy is not None
         try:

@@ -448,7 +448,10 @@ def _wait_agents(transport: Transport, hosts: set[str], fleet: Fleet, timeout: f
                                   f"{timeout:g} s: " + ", ".join(
                                       f"{h} at {fleet.hosts[h].agent}" for h in missing)
                                   + " (start `alecsys host --name NAME --listen ENDPOINT` "
-                                  "there)")
+                                  "there" + (", with the fleet's credentials in "
+                                             "$ALECSYS_ZENOH_SECURITY: a session without "
+                                             "them cannot connect" if fleet.security else "")
+                                  + ")")
             watch.recv(timeout=POLL)
     finally:
         watch.close()

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from alecsys_net.fleet_session import CONNECT_RETRY
-from alecsys_net.testing import free_port
+from alecsys_net.testing import ProcessGroup, free_port
 from alecsys_net.transport import Subscription
 from alecsys_net.zenoh_transport import ZenohConfig, ZenohTransport
 
@@ -133,15 +133,20 @@ schedule:
 
 
 def _attack_during_launch(path: Path, eps: dict[str, str], run: str,
-                          member: ZenohConfig, intruders: list[ZenohConfig]) -> dict[str, object]:
+                          member: ZenohConfig, intruders: list[ZenohConfig],
+                          agents: tuple[str, ...] = ()) -> dict[str, object]:
     """Launch the fleet; while it runs, intruders connect to every endpoint and publish on its
     keys and query its world (stepping it would change the run), and a member with the
-    credentials watches the environment's token; the launch's JSON object."""
+    credentials watches the environment's token; the launch's JSON object.  With ``agents``
+    (host names), the intruders also ask those host agents to start a process, which must
+    never be answered (an agent that obeyed would be a remote shell)."""
     import json
     import subprocess
     import sys
 
     from alecsys_net.codec import encode
+    from deploy import keys
+    from deploy.messages import SpawnRequest
     from world.messages import StepRequest
 
     proc = subprocess.Popen([sys.executable, "-m", "alecsys_net.cli", "launch", str(path),
@@ -167,6 +172,12 @@ def _attack_during_launch(path: Path, eps: dict[str, str], run: str,
                         with contextlib.suppress(Exception):
                             b.request(f"alecsys/{run}-r0-w0/world/step",
                                       encode(StepRequest(3, 3)), timeout=0.05)
+                        for host in agents:
+                            spawn = SpawnRequest(f"{run}-r0", "worker.global.9",
+                                                 ["worker", "--help"], [])
+                            with pytest.raises(Exception):  # noqa: B017 (no reply at all)
+                                b.request(keys.host(host, "spawn"), encode(spawn),
+                                          timeout=0.05)
                     watch.recv(timeout=0.05)
             finally:
                 for b in bad:
@@ -221,3 +232,61 @@ def test_launched_fleet_with_yaml_tls_refuses_intruders(tmp_path: Path) -> None:
         [ZenohConfig(connect=plain),
          ZenohConfig(connect=tuple(eps.values()), tls_root_ca_certificate=str(other_ca))])
     assert doc["population_sha256"] == _in_process(path)
+
+
+def test_remote_host_fleet_with_credentials_refuses_intruders(
+        process_group: ProcessGroup, tmp_path: Path) -> None:
+    """Hosts b and c are `alecsys host` agents on 127.0.0.1 started with the credentials in
+    $ALECSYS_ZENOH_SECURITY (never on a command line), and they hand them to the
+    coordinator, workers and environment they start in the same variable.  Intruders
+    (no credentials, wrong password) connect to every endpoint, the agents' too, and try to
+    publish, step the world and make an agent start a process: nothing gets through, and the
+    run ends with the in-process population_sha256."""
+    from test_recovery_remote import remote_fleet, start_agents
+
+    users = tmp_path / "users.txt"
+    users.write_text("fleet:s3cret\n")
+    agents, procs = start_agents(process_group, {
+        "user": "fleet", "password": "s3cret", "usrpwd_dictionary_file": str(users)})
+    path, run, eps = remote_fleet(
+        tmp_path, agents, population=80, workers=2, checkpoint=False,
+        zenoh_extra="  auth: {user: fleet, password: s3cret, dictionary_file: users.txt}\n")
+    everywhere = (*eps.values(), *agents.values())
+    doc = _attack_during_launch(
+        path, eps, run,
+        ZenohConfig(connect=(eps["environment"],), user="fleet", password="s3cret"),
+        [ZenohConfig(connect=everywhere),
+         ZenohConfig(connect=everywhere, user="fleet", password="guess")], agents=("b", "c"))
+    assert doc["population_sha256"] == _in_process(path)
+    for host, proc in procs.items():
+        out = process_group.output(proc)
+        assert "worker.global.9" not in out, f"agent {host} obeyed an intruder"
+        assert proc.poll() is None
+    for proc in procs.values():  # the children got the credentials through the environment
+        assert "s3cret" not in " ".join(proc.args)
+    assert "started coordinator.global" in process_group.output(procs["b"])
+    assert "started environment" in process_group.output(procs["c"])
+
+
+@pytest.mark.slow
+def test_agent_without_the_fleets_credentials_is_refused(process_group: ProcessGroup,
+                                                         tmp_path: Path) -> None:
+    """An agent started without credentials cannot even be reached by a launcher that has
+    them (usrpwd is checked on both sides of a link); the launch fails with a message that
+    says why.  (If it could, its spawn check would refuse: a spawn request names the fleet's
+    access-control fields, never their values.)"""
+    import subprocess
+    import sys
+
+    from test_recovery_remote import remote_fleet, start_agents
+
+    (tmp_path / "users.txt").write_text("fleet:s3cret\n")
+    agents, _ = start_agents(process_group)
+    path, _, _ = remote_fleet(
+        tmp_path, agents, population=80, workers=2, checkpoint=False,
+        zenoh_extra="  auth: {user: fleet, password: s3cret, dictionary_file: users.txt}\n")
+    done = subprocess.run([sys.executable, "-m", "alecsys_net.cli", "launch", str(path),
+                           "--no-telemetry", "--startup-timeout", "3"], capture_output=True,
+                          text=True, timeout=60, start_new_session=True)
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert "ALECSYS_ZENOH_SECURITY" in done.stderr, done.stderr[-2000:]

@@ -104,3 +104,52 @@ def test_fleet_across_two_namespaces(process_group: ProcessGroup, tmp_path: Path
         time.sleep(0.1)  # waiting for the processes to disappear from /proc
     assert leftover_pids(fleet.run) == []
     assert agent.poll() is None, "the host agent outlives its runs"
+
+
+@pytest.mark.slow
+@pytest.mark.usefixtures("two_hosts")
+def test_recovery_on_the_remote_namespace(process_group: ProcessGroup, tmp_path: Path) -> None:
+    """The coordinator and two workers on host b (the namespace): worker 1, then the
+    coordinator, are SIGKILLed there; the launcher on a fetched the coordinator's checkpoints
+    over Zenoh and stages them on b for the replacements; same result as in-process."""
+    from test_recovery_launch import alecsys, in_process, same_result, wait_gone
+
+    run = f"nsrec{os.getpid()}"
+    agent_ep = "tcp/10.231.0.2:17690"
+    path = tmp_path / "fleet.yaml"
+    path.write_text(f"""run: {run}
+output: {tmp_path}/out
+seed: 3
+hosts:
+  a: {{address: 10.231.0.1}}
+  b: {{address: 10.231.0.2, agent: {agent_ep}}}
+launcher: {{host: a}}
+zenoh: {{base_port: 17600}}
+environment: {{kind: world, host: a}}
+architecture: monolithic
+classifier_systems:
+  global: {{population: 120, workers: 4, topology: tree:2, host: b,
+            worker_hosts: [a, b, b, a]}}
+checkpoint: {{every: 50, dir: {tmp_path}/ckpt}}
+schedule:
+  - {{name: learn, cycles: 300, learn: [global], rp: global}}
+  - {{name: test, cycles: 100, test: true, rp: global}}
+""")
+    agent = process_group.spawn_cmd(["ip", "netns", "exec", NS, sys.executable, "-u", "-m",
+                                     "alecsys_net.cli", "host", "--name", "b", "--listen",
+                                     agent_ep])
+    process_group.wait_for_line(agent, r"host agent b ready", timeout=30)
+    done = alecsys("launch", str(path), "--json", "--no-telemetry",
+                   "--kill", "worker:global.1@120", "--kill", "coordinator:global@320")
+    out = process_group.output(agent)
+    assert done.returncode == 0, done.stderr[-3000:] + out
+    doc = json.loads(done.stdout)
+    same_result(doc, in_process(path))
+    rec = doc["recoveries"]
+    assert [r["process"] for r in rec] == ["worker.global.1", "coordinator.global"]
+    assert [r["rolled_back_to"] for r in rec] == [100, 300]
+    print("namespace recoveries:", json.dumps(rec))
+    assert "killed worker.global.1" in out and "killed coordinator.global" in out
+    assert out.count("started worker.global.2") == 3
+    wait_gone(run)
+    assert agent.poll() is None, "the host agent outlives its runs"

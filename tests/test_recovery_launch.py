@@ -79,7 +79,8 @@ def wait_gone(run: str, timeout: float = 15.0) -> None:
             select.select([fd], [], [], timeout)
         finally:
             os.close(fd)
-    assert leftover_pids(run) == []
+    left = leftover_pids(run)
+    assert left == [], [Path(f"/proc/{p}/cmdline").read_bytes()[:300] for p in left]
 
 
 def same_result(doc: dict[str, Any], ref: RunResult) -> None:
