@@ -92,6 +92,9 @@ class ClassifierSystem:
         self.backend = backend
         self.state = state or CoordinatorState(next_gid=params.population)
         self.frozen = False
+        self.discovery = True
+        """False: no GA, mutespec or covering; credit assignment goes on, so strengths settle
+        on the rules there are (the end of a learning phase, before a freeze)."""
         self.detector = SteadyStateDetector(params.steady_window)
         self.detector.history.extend(self.state.energy_history)
         self.stats = SliceStats(0, 0, 0)
@@ -130,8 +133,9 @@ class ClassifierSystem:
         st.carried = self._post(decision)
         if not self.frozen:
             credit = self._credit(decision, reward)
-            ga_due = self._ga_due()
-            cover = self.params.cover and decision.action is None and bool(self._detector)
+            ga_due = self.discovery and self._ga_due()
+            cover = (self.discovery and self.params.cover and decision.action is None
+                     and bool(self._detector))
             if ga_due or cover:
                 self._ga_round(credit, ga_due, self._detector[0] if cover else None)
             else:

@@ -238,6 +238,28 @@ def test_frozen_system_performs_but_learns_nothing() -> None:
     assert cs.population().strength.tolist() == [10.0, 5.0]
 
 
+def test_without_discovery_credit_goes_on_but_no_ga_or_covering() -> None:
+    """The same run as the GA test below, and a message no rule matches: with discovery off
+    the strengths still change, but no GA round and no covering round happen."""
+    rules = ["0### 0### -> 0001"] * 9 + ["1111 1111 -> 0010"]
+    for discovery, rounds in ((True, True), (False, False)):
+        cs = cs_of(rules, [float(s) for s in range(1, 11)], ga=True, steady_window=1,
+                   ga_share=0.2, cover=True)
+        cs.discovery = discovery
+        for _ in range(6):
+            d = cs.decide((0,))
+            cs.reinforce(d.winners[0].bid)
+        cs.decide((0b1110,))  # matches nothing -> covering, if discovery is on
+        cs.reinforce(0.0)
+        assert (cs.state.ga_rounds >= 1 and cs.state.cover_rounds == 1) is rounds
+        assert (cs.state.ga_rounds == cs.state.cover_rounds == 0) is not rounds
+    energy = cs.population().strength.sum()
+    cs.decide((0,))
+    cs.reinforce(5.0)  # a reward beyond the bid: credit assignment is still on
+    cs.decide((0,))
+    assert cs.population().strength.sum() > energy
+
+
 def test_ga_round_replaces_weakest_with_fresh_ids() -> None:
     rules = ["#### #### -> 0001"] * 10
     cs = cs_of(rules, [float(s) for s in range(1, 11)], ga=True, steady_window=1, ga_share=0.2)

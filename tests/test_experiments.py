@@ -98,6 +98,9 @@ configs:
     (("rp: play}", "rp: play, signal: true}"),
      "configs[0].phases[0].signal: needs a basic CS as driver"),
     (("rp: play}", "rp: play, signal: 1}"), "phases[0].signal: must be true or false, got 1"),
+    (("rp: play}", "rp: play, settle: 11}"), "phases[0].settle: must be at most cycles (10)"),
+    (("test: true, rp: play}", "test: true, rp: play, settle: 5}"),
+     "phases[1].settle: needs a learning phase"),
     (("rp: play}", "rp: play, driver: hide}"),
      "configs[0].phases[0]: driver 'hide' needs the switch architecture, not 'play-cs'"),
 ])

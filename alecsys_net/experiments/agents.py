@@ -63,7 +63,8 @@ class Agent(Protocol):
 
     def act(self, sensors: Sensors, driver: str) -> tuple[int, int]: ...
 
-    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None: ...
+    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...],
+                  discovery: bool = True) -> None: ...
 
     def population_sha256(self) -> dict[str, str]: ...
 
@@ -103,10 +104,11 @@ class _Member:
         self.decision = self.cs.decide((message,))
         return self.decision
 
-    def reinforce(self, reward: float, learns: bool) -> None:
+    def reinforce(self, reward: float, learns: bool, discovery: bool) -> None:
         if self.decision is None:
             return
         self.cs.frozen = not learns
+        self.cs.discovery = discovery
         self.cs.reinforce(reward)
         self.decision = None
 
@@ -124,8 +126,9 @@ class SingleCS:
     def act(self, sensors: Sensors, driver: str) -> tuple[int, int]:
         return self.effector(self.member.decide(self.encode(sensors)).action)
 
-    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
-        self.member.reinforce(rewards[self.name], self.name in learning)
+    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...],
+                  discovery: bool = True) -> None:
+        self.member.reinforce(rewards[self.name], self.name in learning, discovery)
 
     def signal(self, driver: str) -> int:
         """This cycle's 1-bit message to CS-switch (a basic CS driving alone)."""
@@ -178,9 +181,10 @@ class SwitchArchitecture:
         """The 1-bit message basic CS ``driver`` sent to CS-switch this cycle."""
         return _switch_bit(self.members[driver].decision)
 
-    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
+    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...],
+                  discovery: bool = True) -> None:
         for name, member in self.members.items():
-            member.reinforce(rewards[name], name in learning)
+            member.reinforce(rewards[name], name in learning, discovery)
 
     def population_sha256(self) -> dict[str, str]:
         return {n: m.cs.population().sha256() for n, m in self.members.items()}
@@ -206,7 +210,8 @@ class RandomAgent:
         left, right = self.rng.integers(0, 4, size=2)
         return int(left), int(right)
 
-    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
+    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...],
+                  discovery: bool = True) -> None:
         """Learns nothing."""
 
     def population_sha256(self) -> dict[str, str]:
@@ -254,7 +259,8 @@ class QLearningAgent:
         target = self._pending + self.gamma * self.q[next_state].max()
         self.q[s, a] += self.alpha * (target - self.q[s, a])
 
-    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...]) -> None:
+    def reinforce(self, rewards: dict[str, float], learning: tuple[str, ...],
+                  discovery: bool = True) -> None:
         self.learning = bool(learning)
         self._pending = rewards["global"] if self.learning else None
 

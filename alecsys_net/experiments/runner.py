@@ -187,7 +187,7 @@ def _play_phase(config: RunConfig, index: int, seed: int, agent: Agent, world: W
         outcome = world.step(left, right)
         ok = _verdict(trainer, phase, agent, seen, outcome)
         reward = trainer.reinforcement(ok)
-        agent.reinforce(_everyone(reward), learning)
+        agent.reinforce(_everyone(reward), learning, cycle < phase.cycles - phase.settle)
         sensors = outcome.sensors
         if keep_actions:
             actions.append(left * 4 + right)

@@ -53,6 +53,10 @@ class Phase:
     """Restart the world (new random positions) every this many cycles (0: never)."""
     test: bool = False
     """A test session: P is measured here (learning should be off)."""
+    settle: int = 0
+    """The last this many learning cycles run without rule discovery (GA, mutespec,
+    covering), credit assignment on: strengths settle on the rules there are before the
+    classifier systems are frozen or tested (docs/experiments.md)."""
     signal: bool = False
     """Modular shaping of a basic CS's 1-bit message to CS-switch: the move is rewarded only
     when the bit also says whether this CS's behaviour is the goal now (hide: the predator
@@ -210,10 +214,16 @@ def _parse_phase(node: Any, where: _Where) -> Phase:
     if not isinstance(signal, bool):
         raise where.child("signal", m).error(f"must be true or false, got {signal!r}")
     driver = _choice(m.get("driver", "all"), ("play", "hide", "all"), where.child("driver", m))
+    cycles = _int(m["cycles"], where.child("cycles", m), 1)
+    settle = _int(m.get("settle", 0), where.child("settle", m), 0)
+    if settle > cycles:
+        raise where.child("settle", m).error(f"must be at most cycles ({cycles}), got {settle}")
+    if settle and (test or not learn):
+        raise where.child("settle", m).error("needs a learning phase")
     if signal and driver == "all":
         raise where.child("signal", m).error("needs a basic CS as driver (play or hide)")
     return Phase(name=_string(m["name"], where.child("name", m)),
-                 cycles=_int(m["cycles"], where.child("cycles", m), 1),
+                 cycles=cycles,
                  learn=tuple(learn),
                  driver=driver,  # type: ignore[arg-type]
                  rp=_choice(m.get("rp", "global"), ("play", "hide", "global"),  # type: ignore[arg-type]
@@ -221,7 +231,7 @@ def _parse_phase(node: Any, where: _Where) -> Phase:
                  predator=_choice(m.get("predator", "periodic"),  # type: ignore[arg-type]
                                   PREDATOR_MODES, where.child("predator", m)),
                  episode=_int(m.get("episode", 0), where.child("episode", m), 0),
-                 test=test, signal=signal)
+                 test=test, settle=settle, signal=signal)
 
 
 _mapping = mapping

@@ -4,7 +4,8 @@
 # mouse restarted at random every 30 cycles, the predator heard in half the episodes; RP-hide
 # while it is heard, and its 1-bit message to CS-switch must say whether it is heard: `signal`),
 # freezes them, then trains CS-switch with the global RP: 2000 x 3 (short) or 5000 x 3 (long).
-# Then a 1000-cycle test session with learning off.  20 runs each.
+# Every learning phase ends with 10% of its cycles without rule discovery (`settle`), then the
+# CSs are frozen.  Then a 1000-cycle test session with learning off.  20 runs each.
 name: table3
 runs: 20
 seed: 1
@@ -13,26 +14,26 @@ configs:
   - name: monolithic
     architecture: monolithic
     phases:
-      - {name: learn, cycles: 15000, learn: [global], rp: global}
+      - {name: learn, cycles: 15000, learn: [global], rp: global, settle: 1500}
       - {name: test, cycles: 1000, test: true, rp: global}
   - name: holistic-switch
     architecture: switch
     phases:
-      - {name: learn, cycles: 15000, learn: [play, hide, switch], rp: global}
+      - {name: learn, cycles: 15000, learn: [play, hide, switch], rp: global, settle: 1500}
       - {name: test, cycles: 1000, test: true, rp: global}
   - name: modular-switch-short
     architecture: switch
     phases:
-      - {name: train-play, cycles: 2000, learn: [play], driver: play, rp: play, predator: never}
-      - {name: train-hide, cycles: 2000, learn: [hide], driver: hide, rp: hide, predator: episodic, episode: 30, signal: true}
-      - {name: train-switch, cycles: 2000, learn: [switch], rp: global}
+      - {name: train-play, cycles: 2000, learn: [play], driver: play, rp: play, predator: never, settle: 200}
+      - {name: train-hide, cycles: 2000, learn: [hide], driver: hide, rp: hide, predator: episodic, episode: 30, signal: true, settle: 200}
+      - {name: train-switch, cycles: 2000, learn: [switch], rp: global, settle: 200}
       - {name: test, cycles: 1000, test: true, rp: global}
   - name: modular-switch-long
     architecture: switch
     phases:
-      - {name: train-play, cycles: 5000, learn: [play], driver: play, rp: play, predator: never}
-      - {name: train-hide, cycles: 5000, learn: [hide], driver: hide, rp: hide, predator: episodic, episode: 30, signal: true}
-      - {name: train-switch, cycles: 5000, learn: [switch], rp: global}
+      - {name: train-play, cycles: 5000, learn: [play], driver: play, rp: play, predator: never, settle: 500}
+      - {name: train-hide, cycles: 5000, learn: [hide], driver: hide, rp: hide, predator: episodic, episode: 30, signal: true, settle: 500}
+      - {name: train-switch, cycles: 5000, learn: [switch], rp: global, settle: 500}
       - {name: test, cycles: 1000, test: true, rp: global}
   - name: random
     architecture: random
