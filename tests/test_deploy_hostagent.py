@@ -60,3 +60,52 @@ def test_stage_writes_whole_checked_files_only(tmp_path: Path) -> None:
         assert isinstance(bad, HostErrorReply), (folder, file)
     agent.stop_run("r-r0")  # no processes: still removes its staged files
     assert not (tmp_path / "r-r0").exists()
+
+
+class _Wire:
+    """A transport whose requests go straight to one handler (no Zenoh)."""
+
+    def __init__(self, handler: Any) -> None:
+        self.handler = handler
+        self.requests = 0
+
+    def request(self, key: str, payload: bytes, timeout: float = 5.0) -> bytes:
+        self.requests += 1
+        out: bytes = self.handler(Sample(key, payload))
+        return out
+
+
+def test_checkpoint_crosses_hosts_in_checked_chunks(tmp_path: Path, monkeypatch: Any) -> None:
+    """Files larger than a chunk: coordinator -> launcher (fetch) and launcher -> agent
+    (stage) both reassemble them byte for byte; a tampered chunk is refused."""
+    import threading
+    import types
+
+    from deploy import coordinator, fleet_checkpoint, hostagent, spawner, supervisor
+    from deploy.messages import HeldCheckpointReply
+
+    for module in (fleet_checkpoint, hostagent, spawner):
+        monkeypatch.setattr(module, "CHUNK", 7)
+    files = {"coordinator.msgpack": bytes(range(30)), "slice-0.msgpack": b"x" * 15}
+    service = coordinator.CoordinatorService(None, threading.Event())  # type: ignore[arg-type]
+    service.held = (12, files)
+    wire = _Wire(service.chunk)
+    held = HeldCheckpointReply(12, 600, fleet_checkpoint.file_list(files))
+    fleet_checkpoint.check_file_list(held.files, 1)
+    launcher = types.SimpleNamespace(transport=wire, run="r-r0")
+    got = supervisor.Supervisor._fetch(launcher, "g", held)  # type: ignore[arg-type]
+    assert got == files and wire.requests == 5 + 3
+    folder = tmp_path / "launcher" / "cs-g" / "ckpt-000000012"
+    fleet_checkpoint.write_folder(folder, got)
+    agent = HostAgent("b", None, None, tmp_path / "agent")
+    remote = spawner.RemoteSpawner(_Wire(agent.stage), "b", "r-r0")  # type: ignore[arg-type]
+    path = Path(remote.stage(folder, "cs-g/ckpt-000000012"))
+    assert path == (tmp_path / "agent" / "r-r0" / "cs-g" / "ckpt-000000012").resolve()
+    assert {p.name: p.read_bytes() for p in path.iterdir()} == files
+    bad = HeldCheckpointReply(12, 600, [(n, s, "0" * 64) for n, s, _ in held.files])
+    try:
+        supervisor.Supervisor._fetch(launcher, "g", bad)  # type: ignore[arg-type]
+    except Exception as err:
+        assert "sha256" in str(err)
+    else:
+        raise AssertionError("a checkpoint that does not match its listing was accepted")

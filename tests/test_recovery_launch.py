@@ -80,7 +80,20 @@ def wait_gone(run: str, timeout: float = 15.0) -> None:
         finally:
             os.close(fd)
     left = leftover_pids(run)
-    assert left == [], [Path(f"/proc/{p}/cmdline").read_bytes()[:300] for p in left]
+    assert left == [], [_describe(p) for p in left]
+
+
+def _describe(pid: int) -> str:
+    """A leftover process: its command and where its threads wait (for the report)."""
+    proc = Path(f"/proc/{pid}")
+    try:
+        argv = proc.joinpath("cmdline").read_bytes().split(b"\0")[3:6]
+        threads = sorted({(t / "wchan").read_text() for t in (proc / "task").iterdir()})
+        state = next(x for x in proc.joinpath("status").read_text().splitlines()
+                     if x.startswith("State"))
+    except (OSError, StopIteration):
+        return f"{pid}: gone"
+    return f"{pid}: {b' '.join(argv).decode(errors='replace')} {state} waits in {threads}"
 
 
 def same_result(doc: dict[str, Any], ref: RunResult) -> None:

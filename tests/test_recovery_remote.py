@@ -100,7 +100,9 @@ def test_remote_worker_environment_and_coordinator_killed(process_group: Process
     for r in rec:
         assert r["detect_basis"] == "injected SIGKILL"
         assert 0 <= r["detect_s"] < 2.0 and 0 < r["recover_s"] < 30.0
-    print("remote recoveries:", json.dumps(rec))
+    launch = doc["launch"][0]
+    print("remote recoveries:", json.dumps(rec), "checkpoints:", launch["checkpoints"],
+          "checkpoint_s:", launch["checkpoint_s"])
     # the replacements on b and c were started by their agents from staged folders
     assert "killed worker.global.2" in logs["c"] and "killed coordinator.global" in logs["b"]
     assert logs["b"].count("started coordinator.global") == 3  # first, after each CS loss
@@ -110,3 +112,26 @@ def test_remote_worker_environment_and_coordinator_killed(process_group: Process
     wait_gone(run)
     for host, proc in procs.items():
         assert proc.poll() is None, f"agent {host} outlives its runs"
+
+
+@pytest.mark.slow
+def test_remote_fleet_launcher_killed_then_resumed(process_group: ProcessGroup,
+                                                   tmp_path: Path) -> None:
+    """The agents stop the dead launcher's processes (its token vanished); `alecsys resume`
+    also asks them to, and waits, before it starts the fleet again from the checkpoints
+    (staged on b and c), so the remote ports are free; same result as in-process."""
+    agents, procs = start_agents(process_group)
+    path, run, _ = remote_fleet(tmp_path, agents)
+    killed = alecsys("launch", str(path), "--json", "--no-telemetry", "--kill", "launcher@230")
+    assert killed.returncode == -9, killed.stderr[-3000:]
+    done = alecsys("resume", str(tmp_path / "ckpt"), "--json")
+    logs = "\n".join(process_group.output(p) for p in procs.values())
+    assert done.returncode == 0, done.stderr[-3000:] + logs
+    doc = json.loads(done.stdout)
+    same_result(doc, in_process(path))
+    assert doc["launch"][0]["resumed"] is True
+    assert "staged cs-global/ckpt-" in done.stderr
+    assert f"stopped run {run}-r0\n" in logs + "\n"
+    wait_gone(run)
+    for proc in procs.values():
+        assert proc.poll() is None
