@@ -133,6 +133,7 @@ class CoordinatorService:
             return encode(DecisionReply.of(req.seq, self.cs.decide(tuple(req.messages))))
         if isinstance(req, ReinforceRequest):
             self.cs.frozen = req.frozen
+            self.cs.discovery = req.discovery
             self.cs.reinforce(req.reward)
             return encode(AckReply(req.seq))
         if isinstance(req, HashRequest):

@@ -27,12 +27,15 @@ class DecideRequest:
     messages: list[int]
 
 
-@message("alecsys.deploy.reinforce", version=DEPLOY_VERSION)
+@message("alecsys.deploy.reinforce", version=2)
 @dataclass(frozen=True, slots=True)
 class ReinforceRequest:
+    """Version 2 adds `discovery` (GA, mutespec and covering on; off while a phase settles)."""
+
     seq: int
     reward: float
     frozen: bool
+    discovery: bool
 
 
 @message("alecsys.deploy.hash", version=DEPLOY_VERSION)

@@ -1,6 +1,6 @@
 """`RemoteCS`: a classifier system served by a coordinator process, with ClassifierSystem's
-interface (decide, reinforce, frozen, population().sha256(), backend.close()), so that the
-experiment agents and runner drive a deployed fleet unchanged.
+interface (decide, reinforce, frozen, discovery, population().sha256(), backend.close()), so
+that the experiment agents and runner drive a deployed fleet unchanged.
 
 ``decide_async`` sends the request and returns a future, so that an architecture can have
 several classifier systems compute the same cycle at once (CS-play and CS-hide).
@@ -63,6 +63,7 @@ class RemoteCS:
         self.key = keys.cs_call(run, name)
         self.timeout = timeout
         self.frozen = False
+        self.discovery = True
         self.backend = _Handle(self)
         self._seq = 0
         self._stopped = False
@@ -94,7 +95,8 @@ class RemoteCS:
             lambda: self._call(request, DecisionReply).to_decision())
 
     def reinforce(self, reward: float) -> None:
-        self._call(ReinforceRequest(self._next(), float(reward), self.frozen), AckReply)
+        self._call(ReinforceRequest(self._next(), float(reward), self.frozen, self.discovery),
+                   AckReply)
 
     def population(self) -> _Digest:
         return _Digest(self._call(HashRequest(self._next()), HashReply).sha256)

@@ -41,12 +41,11 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Mapping
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from alecsys_net.classifier_system import Decision
 from alecsys_net.codec import decode, encode
 from alecsys_net.errors import AlecsysError
 from alecsys_net.transport import Transport
@@ -60,21 +59,15 @@ from deploy.fleet_checkpoint import (
     write_folder,
 )
 from deploy.messages import (
-    AckReply,
     CheckpointReply,
     CheckpointRequest,
     ChunkReply,
     ChunkRequest,
-    DecideRequest,
-    DecisionReply,
     ErrorReply,
-    HashReply,
-    HashRequest,
     HeldCheckpointReply,
     HoldCheckpointRequest,
-    ReinforceRequest,
-    StopRequest,
 )
+from deploy.remote_cs import RemoteCS
 from deploy.spawner import LocalSpawner, RemoteSpawner
 from world.config import WorldConfig
 from world.messages import (
@@ -656,34 +649,13 @@ def _check_world(kind: type) -> Callable[[bytes], None]:
     return check
 
 
-class _Digest:
-    def __init__(self, sha: str) -> None:
-        self._sha = sha
-
-    def sha256(self) -> str:
-        return self._sha
-
-
-class _Handle:
-    def __init__(self, owner: GuardedCS) -> None:
-        self.owner = owner
-
-    def close(self) -> None:
-        self.owner.stop()
-
-
-class GuardedCS:
+class GuardedCS(RemoteCS):
     """`RemoteCS` through the supervisor: journaled, checkpointed, recovered."""
 
     def __init__(self, sup: Supervisor, name: str) -> None:
-        self.sup, self.name = sup, name
+        super().__init__(sup.transport, sup.run, name)
+        self.sup = sup
         self.unit = f"cs.{name}"
-        self.key = keys.cs_call(sup.run, name)
-        self.frozen = False
-        self.backend = _Handle(self)
-        self._seq = 0
-        self._stopped = False
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"cs-{name}")
 
     def _call(self, request: Any, kind: type) -> Any:
         data, _ = self.sup.call(self.unit, self.unit, self.key, "call", encode(request), 120.0,
@@ -694,35 +666,10 @@ class GuardedCS:
                                f"{request.seq}")
         return reply
 
-    def _next(self) -> int:
-        self._seq += 1
-        return self._seq
-
-    def decide(self, messages: tuple[int, ...]) -> Decision:
-        reply: DecisionReply = self._call(DecideRequest(self._next(), list(messages)),
-                                          DecisionReply)
-        return reply.to_decision()
-
-    def decide_async(self, messages: tuple[int, ...]) -> Future[Decision]:
-        request = DecideRequest(self._next(), list(messages))
-        return self._pool.submit(lambda: self._call(request, DecisionReply).to_decision())
-
     def reinforce(self, reward: float) -> None:
-        self._call(ReinforceRequest(self._next(), float(reward), self.frozen), AckReply)
+        super().reinforce(reward)
         if self.sup.tick(self.unit):
             self.sup.checkpoint_cs(self.name, self._next())
-
-    def population(self) -> _Digest:
-        reply: HashReply = self._call(HashRequest(self._next()), HashReply)
-        return _Digest(reply.sha256)
-
-    def stop(self) -> None:
-        if self._stopped:
-            return
-        self._stopped = True
-        self._pool.shutdown(wait=True)
-        with contextlib.suppress(Exception):
-            self.sup.transport.request(self.key, encode(StopRequest(self._next())), 5.0)
 
 
 class GuardedWorld:

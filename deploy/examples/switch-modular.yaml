@@ -20,7 +20,7 @@ classifier_systems:
   hide:   {population: 100, workers: 2, topology: tree:2}
   switch: {population: 40, workers: 1, topology: tree:2}
 schedule:
-  - {name: train-play, cycles: 2000, learn: [play], driver: play, rp: play, predator: never}
-  - {name: train-hide, cycles: 2000, learn: [hide], driver: hide, rp: hide, predator: episodic, episode: 30, signal: true}
-  - {name: train-switch, cycles: 2000, learn: [switch], rp: global}
+  - {name: train-play, cycles: 2000, learn: [play], driver: play, rp: play, predator: never, settle: 200}
+  - {name: train-hide, cycles: 2000, learn: [hide], driver: hide, rp: hide, predator: episodic, episode: 30, signal: true, settle: 200}
+  - {name: train-switch, cycles: 2000, learn: [switch], rp: global, settle: 200}
   - {name: test, cycles: 1000, test: true, rp: global}
