@@ -25,6 +25,7 @@ from types import FrameType
 from alecsys_net.classifier_system import ClassifierSystem
 from alecsys_net.codec import DecodeError, decode, encode
 from alecsys_net.distributed import DistributedBackend
+from alecsys_net.lifetime import stop_on_signals
 from alecsys_net.params import ICSParams
 from alecsys_net.telemetry import CoordinatorTelemetry, TelemetryPublisher, cs_status_key
 from alecsys_net.transport import Sample
@@ -47,7 +48,7 @@ from deploy.messages import (
     ReinforceRequest,
     StopRequest,
 )
-from deploy.watchdog import stop_on_signals, wait_while_launcher_lives
+from deploy.watchdog import wait_while_launcher_lives
 
 
 @dataclass(frozen=True, slots=True)

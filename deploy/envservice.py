@@ -11,8 +11,9 @@ from __future__ import annotations
 import sys
 import threading
 
+from alecsys_net.lifetime import stop_on_signals
 from deploy import keys
-from deploy.watchdog import stop_on_signals, wait_while_launcher_lives
+from deploy.watchdog import wait_while_launcher_lives
 
 
 def run_env_service(run: str, listen: str, slots: int, low_latency: bool,

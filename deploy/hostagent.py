@@ -30,6 +30,7 @@ from subprocess import Popen
 from typing import Any
 
 from alecsys_net.codec import decode, encode
+from alecsys_net.lifetime import stop_on_signals
 from alecsys_net.transport import Closeable, Sample, Transport
 from deploy import keys
 from deploy.fleet_checkpoint import CHUNK, MAX_FILE
@@ -46,7 +47,6 @@ from deploy.messages import (
     StopRunRequest,
 )
 from deploy.spawner import LocalSpawner
-from deploy.watchdog import stop_on_signals
 
 ALLOWED = ("worker", "coordinator", "env-service")
 """Only these sub-commands may be started remotely: the agent is not a remote shell."""
@@ -241,7 +241,7 @@ def run_host_agent(name: str, listen: tuple[str, ...], stage_dir: str | None = N
     from alecsys_net.zenoh_transport import ZenohTransport
 
     stop = threading.Event()
-    stop_on_signals(stop)
+    stop_on_signals(stop, grace=20.0)  # it stops its children first: up to 5 + 5 s
     security = security_from_env()  # a bad variable fails here, before anything listens
     stage_root = Path(stage_dir) if stage_dir else None
     own = stage_root is None

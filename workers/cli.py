@@ -36,12 +36,13 @@ def run(args: argparse.Namespace) -> int:
 
     from alecsys_net.errors import CliError, ConfigError
     from alecsys_net.fleet_session import fleet_zenoh_config
+    from alecsys_net.lifetime import stop_on_signals
     from alecsys_net.params import ICSParams
     from alecsys_net.topology import Topology
-    from workers.worker import Worker, WorkerConfig, install_signal_handlers
+    from workers.worker import Worker, WorkerConfig
 
     stop = threading.Event()
-    install_signal_handlers(stop)
+    stop_on_signals(stop)
     try:
         params = ICSParams.from_mapping(json.loads(args.params_json), "--params-json")
     except json.JSONDecodeError as err:

@@ -20,12 +20,10 @@ its checkpoint.
 
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 import time
 from dataclasses import dataclass
-from types import FrameType
 from typing import NoReturn, TextIO
 
 from alecsys_net.cfslice import CFSlice
@@ -354,14 +352,3 @@ class Worker:
 def _copy(pop: Population) -> Population:
     """A deep copy: the live slice mutates its arrays in place."""
     return pop.take(slice(None))
-
-
-def install_signal_handlers(stop: threading.Event) -> None:
-    """SIGTERM and SIGINT set ``stop``; the loop notices within POLL seconds and exits
-    cleanly (closing its session)."""
-
-    def handler(signum: int, frame: FrameType | None) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGTERM, handler)
-    signal.signal(signal.SIGINT, handler)
