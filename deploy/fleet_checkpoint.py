@@ -241,14 +241,30 @@ class FleetStore:
         units, pids = doc.get("units"), doc.get("pids")
         if not isinstance(units, dict) or not isinstance(pids, list):
             raise PopulationFileError(f"{path}: units must be a map and pids a list")
+        if not all(type(p) is int for p in pids):
+            raise PopulationFileError(f"{path}: pids must be integers")
         run = doc.get("run", "")
         if not isinstance(run, str):
             raise PopulationFileError(f"{path}: run must be a string")
-        out = Manifest(pids=[int(p) for p in pids], run=run)
-        names = {f.name for f in dataclasses.fields(UnitMark)}
+        out = Manifest(pids=list(pids), run=run)
         for name, mark in units.items():
-            if not isinstance(mark, dict) or set(mark) != names:
-                raise PopulationFileError(f"{path}: unit {name!r}: expected keys "
-                                          f"{sorted(names)}")
-            out.units[str(name)] = UnitMark(**mark)
+            out.units[str(name)] = _unit_mark(mark, f"{path}: unit {name!r}")
         return out
+
+
+_UNIT_MARK_TYPES: dict[str, tuple[type, ...]] = {
+    "journal": (int,), "cycle": (int,), "folder": (str, type(None)),
+    "state": (bytes, type(None)), "config": (dict, type(None))}
+
+
+def _unit_mark(mark: Any, where: str) -> UnitMark:
+    """A manifest entry, every field checked (a corrupt one must not fail later, elsewhere)."""
+    if not isinstance(mark, dict) or set(mark) != set(_UNIT_MARK_TYPES):
+        raise PopulationFileError(f"{where}: expected keys {sorted(_UNIT_MARK_TYPES)}")
+    for key, kinds in _UNIT_MARK_TYPES.items():
+        if type(mark[key]) not in kinds or (kinds == (int,) and mark[key] < 0):
+            names = " or ".join("nil" if k is type(None) else k.__name__ for k in kinds)
+            raise PopulationFileError(f"{where}: {key} must be {names}"
+                                      f"{' >= 0' if kinds == (int,) else ''}, "
+                                      f"got {mark[key]!r:.40}")
+    return UnitMark(**mark)

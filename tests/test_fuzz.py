@@ -23,6 +23,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import deploy.messages  # noqa: F401  (registers the fleet's messages)
 import world.messages  # noqa: F401  (registers the world's messages)
 from alecsys_net import codec, wire
 from alecsys_net.codec import DecodeError, decode, encode
@@ -320,6 +321,102 @@ def _yaml(text: str) -> None:
 
 
 test_yaml, test_yaml_slow = properties("yaml", yaml_texts() | st.text(max_size=200), _yaml)
+
+
+# --- fleet files: the topology YAML, the launcher's checkpoint folder ---------------------
+_FLEET = (Path(__file__).parents[1] / "deploy/examples/switch-modular.yaml").read_text()
+_FLEET_CHARS = st.sampled_from([*":-[]{},#&*!|>'\"%@` \n\tabcxyz019.", "run", "schedule",
+                                "classifier_systems", "workers", "topology", "tree:2",
+                                "checkpoint", "zenoh", "auth", "tls", "hosts", "~"])
+
+
+@st.composite
+def fleet_texts(draw: st.DrawFn) -> str:
+    text = list(_FLEET)
+    for _ in range(draw(st.integers(1, 4))):
+        if not text:
+            break
+        pos = draw(st.integers(0, len(text) - 1))
+        op = draw(st.integers(0, 2))
+        if op == 0:
+            text[pos] = draw(_FLEET_CHARS)
+        elif op == 1:
+            del text[pos]
+        else:
+            del text[pos:]
+    return "".join(text)
+
+
+def _fleet(text: str) -> None:
+    from deploy.schema import parse_fleet
+
+    rejects_cleanly("fleet-yaml", (ConfigError,), lambda: parse_fleet(text, "fuzz.yaml"))
+
+
+test_fleet_yaml, test_fleet_yaml_slow = properties(
+    "fleet-yaml", fleet_texts() | st.text(max_size=200), _fleet)
+
+
+def _manifest_bytes() -> bytes:
+    from deploy.fleet_checkpoint import FleetStore, Manifest, UnitMark
+
+    store = FleetStore(_TMP / "fleet-valid")
+    fields = {f: 3 for f in UnitMark.__dataclass_fields__}
+    store.write_manifest(Manifest(pids=[11, 12], run="r", units={"cs.global": UnitMark(**fields)}))
+    return (_TMP / "fleet-valid" / "manifest.msgpack").read_bytes()
+
+
+_MANIFEST = _manifest_bytes()
+
+
+def _read_manifest(data: bytes) -> None:
+    from deploy.fleet_checkpoint import FleetStore
+
+    store = FleetStore(_TMP / "fleet-fuzz")
+    (_TMP / "fleet-fuzz" / "manifest.msgpack").write_bytes(data)
+    store.read_manifest()
+
+
+def _manifest(data: bytes) -> None:
+    rejects_cleanly("manifest", (PopulationFileError,), lambda: _read_manifest(data))
+
+
+@st.composite
+def manifest_docs(draw: st.DrawFn) -> bytes:
+    """Manifests of the right format with fields of any type."""
+    from deploy.fleet_checkpoint import MANIFEST_FORMAT, UnitMark
+
+    mark = {f: draw(MSGPACK_VALUE | st.integers(-2, 5)) for f in UnitMark.__dataclass_fields__
+            if draw(st.integers(0, 9))}
+    doc = {"format": MANIFEST_FORMAT, "version": 1, "run": draw(MSGPACK_VALUE),
+           "pids": draw(st.lists(MSGPACK_VALUE | st.integers(), max_size=3) | MSGPACK_VALUE),
+           "units": {"cs.global": mark} if draw(st.booleans()) else draw(MSGPACK_VALUE)}
+    return bytes(msgpack.packb(_packable(doc), use_bin_type=True))
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"pids": ["x"]}, "pids must be integers"),  # was a ValueError
+    ({"units": {"cs.a": {"journal": -1, "cycle": 0, "folder": None, "state": None,
+                         "config": None}}}, "journal must be int >= 0, got -1"),
+    ({"units": {"cs.a": {"journal": 0, "cycle": 0, "folder": 7, "state": None,
+                         "config": None}}}, "folder must be str or nil, got 7"),
+])
+def test_bad_manifest_fields_are_named(change: dict[str, Any], message: str) -> None:
+    from deploy.fleet_checkpoint import MANIFEST_FORMAT
+
+    doc = {"format": MANIFEST_FORMAT, "version": 1, "run": "r", "pids": [], "units": {}}
+    with pytest.raises(PopulationFileError, match=message):
+        _read_manifest(msgpack.packb({**doc, **change}, use_bin_type=True))
+
+
+def test_manifest_checks_every_unit_field() -> None:
+    from deploy.fleet_checkpoint import _UNIT_MARK_TYPES, UnitMark
+
+    assert set(_UNIT_MARK_TYPES) == set(UnitMark.__dataclass_fields__)
+
+
+test_fleet_manifest, test_fleet_manifest_slow = properties(
+    "manifest", mutated([_MANIFEST]) | manifest_docs() | st.binary(max_size=300), _manifest)
 
 
 # --- robot serial frames (robot_bridge/protocol.py, when present) -------------------------
