@@ -298,22 +298,28 @@ _YAML_CHARS = st.sampled_from([*":-[]{},#&*!|>'\"%@` \n\tabcxyz019.", "name", "c
 
 
 @st.composite
-def yaml_texts(draw: st.DrawFn) -> str:
-    if draw(st.booleans()):
-        return "".join(draw(st.lists(_YAML_CHARS, max_size=60)))
-    text = list(_DEMO)
+def edited_text(draw: st.DrawFn, base: str, chars: st.SearchStrategy[str]) -> str:
+    """``base`` with one to four characters replaced or deleted, or its tail cut."""
+    text = list(base)
     for _ in range(draw(st.integers(1, 4))):
         if not text:
             break
         pos = draw(st.integers(0, len(text) - 1))
         op = draw(st.integers(0, 2))
         if op == 0:
-            text[pos] = draw(_YAML_CHARS)
+            text[pos] = draw(chars)
         elif op == 1:
             del text[pos]
         else:
             del text[pos:]
     return "".join(text)
+
+
+@st.composite
+def yaml_texts(draw: st.DrawFn) -> str:
+    if draw(st.booleans()):
+        return "".join(draw(st.lists(_YAML_CHARS, max_size=60)))
+    return draw(edited_text(_DEMO, _YAML_CHARS))
 
 
 def _yaml(text: str) -> None:
@@ -330,23 +336,6 @@ _FLEET_CHARS = st.sampled_from([*":-[]{},#&*!|>'\"%@` \n\tabcxyz019.", "run", "s
                                 "checkpoint", "zenoh", "auth", "tls", "hosts", "~"])
 
 
-@st.composite
-def fleet_texts(draw: st.DrawFn) -> str:
-    text = list(_FLEET)
-    for _ in range(draw(st.integers(1, 4))):
-        if not text:
-            break
-        pos = draw(st.integers(0, len(text) - 1))
-        op = draw(st.integers(0, 2))
-        if op == 0:
-            text[pos] = draw(_FLEET_CHARS)
-        elif op == 1:
-            del text[pos]
-        else:
-            del text[pos:]
-    return "".join(text)
-
-
 def _fleet(text: str) -> None:
     from deploy.schema import parse_fleet
 
@@ -354,7 +343,7 @@ def _fleet(text: str) -> None:
 
 
 test_fleet_yaml, test_fleet_yaml_slow = properties(
-    "fleet-yaml", fleet_texts() | st.text(max_size=200), _fleet)
+    "fleet-yaml", edited_text(_FLEET, _FLEET_CHARS) | st.text(max_size=200), _fleet)
 
 
 def _manifest_bytes() -> bytes:
