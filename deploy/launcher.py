@@ -35,7 +35,7 @@ from alecsys_net.experiments.runner import (
     params_of,
     run_one,
 )
-from alecsys_net.experiments.spec import Experiment, Phase, RunConfig
+from alecsys_net.experiments.spec import Experiment, RunConfig
 from alecsys_net.params import ICSParams
 from alecsys_net.telemetry import (
     RECORDING,
@@ -93,12 +93,9 @@ class Launched:
 def quick(experiment: Experiment) -> Experiment:
     """One replication, every phase cut to at most 200 cycles (a smoke run of the file), its
     settling stretch in proportion."""
-    def cut(p: Phase) -> Phase:
-        cycles = min(p.cycles, QUICK_CYCLES)
-        return dataclasses.replace(p, cycles=cycles, settle=p.settle * cycles // p.cycles)
-
-    configs = tuple(dataclasses.replace(c, phases=tuple(cut(p) for p in c.phases))
-                    for c in experiment.configs)
+    configs = tuple(dataclasses.replace(c, phases=tuple(
+        p.with_cycles(min(p.cycles, QUICK_CYCLES)) for p in c.phases))
+        for c in experiment.configs)
     return dataclasses.replace(experiment, configs=configs, runs=1)
 
 

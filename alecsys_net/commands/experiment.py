@@ -105,10 +105,7 @@ def run(args: argparse.Namespace) -> int:
 def scaled(experiment: Any, factor: float) -> Any:
     """The same experiment with every phase's cycles (at least 1), and its settling stretch,
     multiplied by `factor`."""
-    def phase(p: Any) -> Any:
-        cycles = max(1, round(p.cycles * factor))
-        return dataclasses.replace(p, cycles=cycles, settle=min(cycles, round(p.settle * factor)))
-
-    configs = tuple(dataclasses.replace(c, phases=tuple(phase(p) for p in c.phases))
-                    for c in experiment.configs)
+    configs = tuple(dataclasses.replace(c, phases=tuple(
+        p.with_cycles(max(1, round(p.cycles * factor))) for p in c.phases))
+        for c in experiment.configs)
     return dataclasses.replace(experiment, configs=configs)

@@ -71,12 +71,6 @@ class Agent(Protocol):
     def close(self) -> None: ...
 
 
-class SignalSender(Protocol):
-    """An agent whose basic classifier systems send CS-switch a 1-bit message."""
-
-    def signal(self, driver: str) -> int: ...
-
-
 class Effector:
     """Turns a motor message into motor commands.  When no classifier posts a motor message
     (a frozen system meeting a situation it has no active rule for) the robot makes a random

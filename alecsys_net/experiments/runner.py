@@ -25,7 +25,6 @@ from alecsys_net.experiments.agents import (
     Agent,
     CSBuilder,
     Effector,
-    SignalSender,
     SingleCS,
     SwitchArchitecture,
     build_agent,
@@ -218,9 +217,8 @@ def _verdict(trainer: ReinforcementProgram, phase: Phase, agent: Agent, seen: Se
     if not phase.signal:
         return ok
     assert isinstance(agent, (SwitchArchitecture, SingleCS)), "signal needs a switch agent"
-    sender: SignalSender = agent
     goal = seen.predator if phase.driver == "hide" else not seen.predator
-    return signal_verdict(ok, goal, sender.signal(phase.driver) == 1)
+    return signal_verdict(ok, goal, agent.signal(phase.driver) == 1)
 
 
 def concurrent_groups(config: RunConfig) -> list[list[int]]:

@@ -62,6 +62,11 @@ class Phase:
     when the bit also says whether this CS's behaviour is the goal now (hide: the predator
     is heard; play: it is not).  See docs/experiments.md."""
 
+    def with_cycles(self, cycles: int) -> Phase:
+        """The same phase cut or stretched to ``cycles``, its settling stretch in proportion."""
+        settle = min(cycles, round(self.settle * cycles / self.cycles))
+        return dataclasses.replace(self, cycles=cycles, settle=settle)
+
 
 @dataclass(frozen=True, slots=True)
 class RunConfig:
