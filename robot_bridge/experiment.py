@@ -8,7 +8,10 @@ enough").  Figures of merit:
 - final intensity: the frontal central eye's reading (0..255) averaged over the last 100 cycles;
 - reached: the robot is within REACH_DISTANCE cm of the lamp's centre (30 cm from its rim) at
   the end of the run;
-- cycles until reached: first cycle within REACH_DISTANCE, before the lamp moves and after it.
+- cycles until reached: first cycle within REACH_DISTANCE, before the lamp moves and after it;
+- facing and speed (how the robot behaves at the end, the last 100 cycles): the fraction of
+  cycles with the lamp in the 50-degree cone both frontal eyes share, and the distance
+  travelled per cycle (what bad motors change, section 6.4).
 
 By default the robot model is called in-process (fast); `--serial` runs the real chain: bridge
 -> pseudo-terminal -> `alecsys bench-robot` process (the runs are identical, see the tests).
@@ -18,10 +21,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field, replace
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +36,13 @@ import numpy as np
 from alecsys_net.errors import CliError
 from robot_bridge.bridge import LocalRobot, RobotBridge, RobotLink
 from robot_bridge.learner import RobotLearner
-from robot_bridge.robot_model import LESIONS, LampMove, RobotModel, lesion_config
+from robot_bridge.robot_model import (
+    AHEAD_HALF_WIDTH,
+    LESIONS,
+    LampMove,
+    RobotModel,
+    lesion_config,
+)
 from robot_bridge.trainers import TRAINERS, make_trainer
 
 CYCLES = 600
@@ -57,10 +69,25 @@ class RunTrace:
     reward: list[float]
     distance: list[float]
     lamp_move: int | None
+    bearing: list[float] = field(default_factory=list)
+    """Radians from the robot's heading to the lamp, after each cycle's move."""
+    travel: list[float] = field(default_factory=list)
+    """Centimetres the robot's centre moved in each cycle."""
 
     @property
     def final_intensity(self) -> float:
         return float(np.mean(self.intensity[-FINAL_WINDOW:]))
+
+    @property
+    def facing(self) -> float:
+        """Fraction of the last cycles with the lamp ahead (in both frontal eyes' cone)."""
+        last = np.abs(self.bearing[-FINAL_WINDOW:])
+        return float(np.mean(last <= AHEAD_HALF_WIDTH))
+
+    @property
+    def speed(self) -> float:
+        """Mean distance travelled per cycle over the last cycles, cm."""
+        return float(np.mean(self.travel[-FINAL_WINDOW:]))
 
     @property
     def reached(self) -> bool:
@@ -95,6 +122,7 @@ def run_once(link: RobotLink, trainer_name: str, seed: int, cycles: int, lesion:
     trace = RunTrace(lesion, trainer_name, seed, [], [], [], lamp_move)
     try:
         sensors = link.reset(seed)
+        where = link.truth()
         for _ in range(cycles):
             command = learner.propose(sensors)
             outcome = link.step(*command)
@@ -103,7 +131,10 @@ def run_once(link: RobotLink, trainer_name: str, seed: int, cycles: int, lesion:
             sensors = outcome.sensors
             trace.intensity.append(sensors.front_intensity)
             trace.reward.append(reward)
-            trace.distance.append(link.truth().distance)
+            before, where = where, link.truth()
+            trace.distance.append(where.distance)
+            trace.bearing.append(where.bearing)
+            trace.travel.append(math.hypot(where.x - before.x, where.y - before.y))
             if observer is not None:
                 observer(len(trace.reward), float(sensors.front_intensity), float(reward))
     finally:
@@ -167,6 +198,8 @@ def save(out: Path, traces: Sequence[RunTrace]) -> dict[str, Any]:
         "cycles_to_reach_after_move_mean": (None if move is None else _mean_or_none(
             [t.cycles_to_reach(move) for t in traces])),
         "final_distance_mean": round(float(np.mean([t.distance[-1] for t in traces])), 1),
+        "facing_mean": round(float(np.mean([t.facing for t in traces])), 3),
+        "speed_mean": round(float(np.mean([t.speed for t in traces])), 2),
         "final_reward_mean": round(float(np.mean([np.mean(t.reward[-FINAL_WINDOW:])
                                                   for t in traces])), 2),
         "intensity_curve": np.mean([t.intensity for t in traces], axis=0).round(2).tolist(),
@@ -174,6 +207,7 @@ def save(out: Path, traces: Sequence[RunTrace]) -> dict[str, Any]:
                                 axis=0).round(3).tolist(),
         "per_run": [{"seed": t.seed, "final_intensity": t.final_intensity,
                      "reached": t.reached, "final_distance": round(t.distance[-1], 1),
+                     "facing": round(t.facing, 3), "speed": round(t.speed, 2),
                      "cycles_to_reach": t.cycles_to_reach()} for t in traces],
     }
     out.mkdir(parents=True, exist_ok=True)
@@ -267,11 +301,13 @@ def summary_table(docs: dict[tuple[str, str], dict[str, Any]]) -> str:
              f"Means over seeds. Intensity: frontal central eye (0..255), mean over the last "
              f"{FINAL_WINDOW} cycles. Reached: within {REACH_DISTANCE:g} cm of the lamp at the "
              f"end. Cycles to reach: first time within {REACH_DISTANCE:g} cm (mean over the "
-             f"runs that got there, before / after the lamp moved). p: one-sided Mann-Whitney "
-             f"U on the runs' final intensities, intention < result.", "",
+             f"runs that got there, before / after the lamp moved). Facing: fraction of the "
+             f"last {FINAL_WINDOW} cycles with the lamp in the frontal eyes' shared cone; speed: "
+             f"cm travelled per cycle over them. p: one-sided Mann-Whitney U on the runs' final "
+             f"intensities, intention < result.", "",
              "| lesion | trainer | runs | intensity (last 100) | std | reached | "
-             "cycles to reach | after lamp move | final reward | p |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "cycles to reach | after lamp move | facing | speed | final reward | p |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     order: dict[str, int] = {name: i for i, name in enumerate(LESIONS)}
     for (lesion, trainer), doc in sorted(docs.items(),
                                          key=lambda kv: (order.get(kv[0][0], 99), kv[0][1])):
@@ -281,13 +317,14 @@ def summary_table(docs: dict[tuple[str, str], dict[str, Any]]) -> str:
             f"| {lesion} | {trainer} | {doc['runs']} | {doc['final_intensity_mean']:.1f} | "
             f"{doc['final_intensity_std']:.1f} | {doc['reached_fraction']:.2f} | "
             f"{_fmt(d['cycles_to_reach_mean'])} ({d['reached_before_move']:.0%}) | "
-            f"{_fmt(d['cycles_to_reach_after_move_mean'])} | {d['final_reward_mean']:.2f} | "
+            f"{_fmt(d['cycles_to_reach_after_move_mean'])} | {_fmt(d.get('facing_mean'), 2)} | "
+            f"{_fmt(d.get('speed_mean'), 1)} | {d['final_reward_mean']:.2f} | "
             f"{'' if p is None else f'{p:.2g}'} |")
     return "\n".join(lines) + "\n"
 
 
-def _fmt(value: float | None) -> str:
-    return "-" if value is None else f"{value:.0f}"
+def _fmt(value: float | None, digits: int = 0) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
 
 
 class _LiveTelemetry:
@@ -327,25 +364,62 @@ class _LiveTelemetry:
             self.transport.close()
 
 
-def _condition(out: Path, lesion: str, trainer: str, runs: int, base: int, cycles: int,
-               serial: bool, sinks: list[Callable[[Any], None]]) -> dict[str, Any]:
-    """The runs of one lesion and trainer, each observed by a RobotTelemetry."""
+@dataclass(frozen=True)
+class RunTask:
+    """One run of the study, as a pool process receives it."""
+
+    lesion: str
+    trainer: str
+    seed: int
+    cycles: int
+    log: Path | None = None
+    """The bridge's frame log: set iff the run goes through a bench-robot process."""
+
+    def __call__(self, observer: Callable[[int, float, float], None] | None = None
+                 ) -> RunTrace:
+        if self.log is None:
+            return run_local(self.lesion, self.trainer, self.seed, self.cycles, observer)
+        self.log.parent.mkdir(parents=True, exist_ok=True)
+        self.log.unlink(missing_ok=True)
+        return run_serial(self.lesion, self.trainer, self.seed, self.cycles, self.log, observer)
+
+
+def run_task(task: RunTask) -> RunTrace:
+    """A pool's entry point: one run, unobserved."""
+    return task()
+
+
+def _replay(trace: RunTrace, observer: Callable[[int, float, float], None]) -> None:
+    """Feed a finished run to its telemetry observer, as if it were watched live."""
+    for cycle, (intensity, reward) in enumerate(zip(trace.intensity, trace.reward,
+                                                    strict=True), start=1):
+        observer(cycle, float(intensity), float(reward))
+
+
+def _condition(out: Path, tasks: list[RunTask], sinks: list[Callable[[Any], None]],
+               pool: ProcessPoolExecutor | None, on_done: Callable[[], None]) -> dict[str, Any]:
+    """The runs of one lesion and trainer, each observed by a RobotTelemetry: live when the
+    runs go one after the other, replayed as each finishes when they run on a pool (the
+    traces, hence the results, are the same either way)."""
+    from tqdm import tqdm
+
     from alecsys_net.telemetry import RobotTelemetry
 
+    lesion, trainer = tasks[0].lesion, tasks[0].trainer
+    pending = [pool.submit(run_task, task) for task in tasks] if pool else []
     traces = []
-    for i in range(runs):
-        observer = RobotTelemetry(f"robot-{lesion}-{trainer}-{base + i}", sinks)
-        if serial:
-            log = out / "logs" / f"{lesion}-{trainer}-{base + i}.jsonl"
-            log.parent.mkdir(parents=True, exist_ok=True)
-            log.unlink(missing_ok=True)
-            traces.append(run_serial(lesion, trainer, base + i, cycles, log, observer))
+    for i, task in enumerate(tasks):
+        observer = RobotTelemetry(f"robot-{lesion}-{trainer}-{task.seed}", sinks)
+        if pool is None:
+            traces.append(task(observer))
         else:
-            traces.append(run_local(lesion, trainer, base + i, cycles, observer))
+            traces.append(pending[i].result())
+            _replay(traces[-1], observer)
         observer.finish()
+        on_done()
     doc = save(out, traces)
-    print(f"{lesion} / {trainer}: intensity {doc['final_intensity_mean']:.1f}, "
-          f"reached {doc['reached_fraction']:.2f}", file=sys.stderr)
+    tqdm.write(f"{lesion} / {trainer}: intensity {doc['final_intensity_mean']:.1f}, "
+               f"reached {doc['reached_fraction']:.2f}", file=sys.stderr)
     return doc
 
 
@@ -373,7 +447,15 @@ def run_cli(args: argparse.Namespace) -> int:
     cycles = max(FINAL_WINDOW + 1, round(CYCLES * scale))
     out = Path(args.out or "out/robot")
     serial = bool(getattr(args, "serial", False))
+    jobs = int(getattr(args, "jobs", 1))
+    if jobs < 1:
+        raise CliError(f"--jobs must be at least 1, got {jobs}")
+    if getattr(args, "workers", 0):
+        raise CliError("--workers does not apply to the robot study: its learner runs "
+                       "in-process, next to the bridge")
     docs = []
+    from tqdm import tqdm
+
     from alecsys_net.telemetry import RECORDING, Recorder
 
     live = _LiveTelemetry(args)
@@ -381,13 +463,22 @@ def run_cli(args: argparse.Namespace) -> int:
     # for `alecsys view --replay` (Figs. 17-19); RobotTelemetry limits the rate
     recorder = Recorder(out / RECORDING, rate_hz=float("inf"))
     sinks: list[Callable[[Any], None]] = [recorder, *live.sinks]
+    bar = tqdm(total=len(lesions) * len(trainers) * runs, unit="run", desc="robot",
+               file=sys.stderr, disable=args.json and not sys.stderr.isatty())
+    pool = (ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"))
+            if jobs > 1 else None)
     try:
         for lesion in lesions:
             for trainer in trainers:
-                docs.append(_condition(out, lesion, trainer, runs, base, cycles, serial,
-                                       sinks))
+                tasks = [RunTask(lesion, trainer, base + i, cycles,
+                                 out / "logs" / f"{lesion}-{trainer}-{base + i}.jsonl"
+                                 if serial else None) for i in range(runs)]
+                docs.append(_condition(out, tasks, sinks, pool, lambda: bar.update(1)))
             plots(out, lesion, load_all(out))
     finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+        bar.close()
         recorder.close()
         live.close()
     (out / "summary.md").write_text(summary_table(load_all(out)))

@@ -13,6 +13,7 @@ more.
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 from enum import IntEnum
@@ -272,6 +273,12 @@ class Truth:
     @property
     def distance(self) -> float:
         return float(((self.x - self.lamp_x) ** 2 + (self.y - self.lamp_y) ** 2) ** 0.5)
+
+    @property
+    def bearing(self) -> float:
+        """Where the lamp is from the robot's heading, radians in [-pi, pi] (> 0: left)."""
+        to_lamp = math.atan2(self.lamp_y - self.y, self.lamp_x - self.x)
+        return math.remainder(to_lamp - self.heading, math.tau)
 
     def to_payload(self) -> bytes:
         return TRUTH.pack(self.x, self.y, self.heading, self.lamp_x, self.lamp_y)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +13,15 @@ import pytest
 
 from alecsys_net.testing import ProcessGroup
 from robot_bridge.bridge import RobotBridge
-from robot_bridge.experiment import RunTrace, condition, run_local, run_once
+from robot_bridge.experiment import (
+    CYCLES,
+    RunTask,
+    RunTrace,
+    condition,
+    run_local,
+    run_once,
+    run_task,
+)
 from robot_bridge.robot_model import LESIONS
 from robot_bridge.trainers import TRAINERS
 
@@ -53,10 +63,11 @@ def test_cli_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert (tmp_path / "robot-inverted-eyes-intensity.png").exists()
 
 
-SEEDS = 20
-"""The study's seeds (docs/robot.md, Results): 20 runs per condition, ~40 s in all."""
+SEEDS = range(1000, 1200)
+"""The study's seeds (docs/robot.md, Results): 200 runs per condition, the size a power
+analysis of the 20-seed pilot (seeds 0-19) asked for; ~2 min on two cores."""
 SIGNIFICANT = 0.01
-"""One-sided Mann-Whitney level for 'intention fails where result does not'."""
+"""One-sided Mann-Whitney level for 'intention does worse than result'."""
 APPROACHES = (0.7, 80.0)
 """'Learns to approach the lamp': at least 70% of runs end within REACH_DISTANCE of it, and
 a mean final intensity of 80+ (the failures measured sit at 5-50; a robot circling at the
@@ -67,8 +78,14 @@ FAILS_FACTOR = 0.5
 
 @pytest.fixture(scope="module")
 def study() -> dict[tuple[str, str], list[RunTrace]]:
-    return {(lesion, trainer): [run_local(lesion, trainer, seed) for seed in range(SEEDS)]
-            for lesion in LESIONS for trainer in TRAINERS}
+    tasks = [RunTask(lesion, trainer, seed, CYCLES)
+             for lesion in LESIONS for trainer in TRAINERS for seed in SEEDS]
+    with ProcessPoolExecutor(max_workers=2, mp_context=get_context("spawn")) as pool:
+        traces = list(pool.map(run_task, tasks, chunksize=20))
+    runs: dict[tuple[str, str], list[RunTrace]] = {}
+    for trace in traces:
+        runs.setdefault((trace.lesion, trace.trainer), []).append(trace)
+    return runs
 
 
 def _finals(traces: list[RunTrace]) -> list[float]:
@@ -83,8 +100,8 @@ def _p_less(a: list[float], b: list[float]) -> float:
 
 @pytest.mark.slow
 def test_lesion_study_reproduces_the_paper(study: dict[tuple[str, str], list[RunTrace]]) -> None:
-    """Section 6.4 over 20 seeds: reward-the-result approaches the lamp under every condition;
-    reward-the-intention fails with inverted eyes and with a blind eye (significantly)."""
+    """Section 6.4 over 200 seeds: reward-the-result approaches the lamp under every
+    condition; reward-the-intention fails with inverted eyes and with a blind eye."""
     for lesion in LESIONS:
         traces = study[(lesion, "result")]
         reached = float(np.mean([t.reached for t in traces]))
@@ -98,11 +115,12 @@ def test_lesion_study_reproduces_the_paper(study: dict[tuple[str, str], list[Run
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="not reproduced with a faithful bad-motor model: docs/robot.md, "
-                          "Results", strict=False)
 def test_bad_motors_hurt_the_intention_trainer(
         study: dict[tuple[str, str], list[RunTrace]]) -> None:
-    """The paper's Fig. 23: with badly regulated motors reward-the-intention does worse."""
-    intention = _finals(study[("bad-motors", "intention")])
-    result = _finals(study[("bad-motors", "result")])
-    assert _p_less(intention, result) < SIGNIFICANT
+    """The paper's Fig. 23: with badly regulated motors reward-the-intention does worse, because
+    the moves it was taught run faster on the real wheels: the robot ends facing the lamp
+    less often than reward-the-result's (which learnt the slower moves)."""
+    intention, result = study[("bad-motors", "intention")], study[("bad-motors", "result")]
+    assert _p_less(_finals(intention), _finals(result)) < SIGNIFICANT
+    assert np.mean([t.speed for t in intention]) > np.mean([t.speed for t in result])
+    assert np.mean([t.facing for t in intention]) < np.mean([t.facing for t in result])
