@@ -61,6 +61,14 @@ def register(subparsers: Any) -> None:
     e.add_argument("--slots", type=int, default=1)
     e.add_argument("--low-latency", action="store_true")
     e.add_argument("--startup-timeout", type=float, default=60.0)
+    e.add_argument("--robot-port", metavar="PORT", help="serve the robot on this serial "
+                   "device or pyserial URL ('bench': start a bench robot) instead of worlds")
+    e.add_argument("--trainer", default="result", choices=("intention", "result"),
+                   help="with --robot-port: the reinforcement program (section 6.3)")
+    e.add_argument("--lesion", default="none", help="with --robot-port bench: the bench "
+                   "robot's condition")
+    e.add_argument("--frames-log", metavar="PATH", help="with --robot-port: log every serial "
+                   "frame and step here (JSON lines)")
     e.set_defaults(handler=run_env)
 
 
@@ -160,7 +168,20 @@ def run_coordinator(args: argparse.Namespace) -> int:
 
 
 def run_env(args: argparse.Namespace) -> int:
-    from deploy.envservice import run_env_service
+    from pathlib import Path
 
+    from alecsys_net.errors import CliError
+    from deploy.envservice import run_env_service
+    from deploy.schema import RobotSetup
+
+    robot = None
+    if args.robot_port is not None:
+        try:
+            robot = RobotSetup(args.robot_port, args.trainer, args.lesion)
+        except ValueError as err:
+            raise CliError(str(err)) from None
+    elif args.lesion != "none" or args.frames_log is not None:
+        raise CliError("--lesion and --frames-log go with --robot-port")
     return run_env_service(args.run, args.listen, args.slots, args.low_latency,
-                           args.startup_timeout)
+                           args.startup_timeout, robot,
+                           Path(args.frames_log) if args.frames_log else None)

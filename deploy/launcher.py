@@ -275,11 +275,15 @@ def cs_seeds(config: RunConfig, rep: int, base_seed: int) -> dict[str, tuple[ICS
 
 
 def _argv(fleet: Fleet, run: str, started: dict[str, tuple[ICSParams, int]],
-          slots: int) -> dict[str, list[str]]:
+          slots: int, log_dir: Path) -> dict[str, list[str]]:
     """The `alecsys ...` command line of every process, by role."""
     low = ["--low-latency"] if fleet.low_latency else []
     out = {"environment": ["env-service", "--run", run, "--listen",
                            fleet.endpoint("environment"), "--slots", str(slots), *low]}
+    robot = fleet.environment.robot
+    if robot is not None:
+        out["environment"] += [*robot.argv(), "--frames-log",
+                               str(log_dir / "robot-frames.jsonl")]
     for name, cs in fleet.classifier_systems.items():
         params, seed = started[name]
         pj = json.dumps(dataclasses.asdict(params))
@@ -316,15 +320,16 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
         manifest = store.read_manifest()
         _wait_gone(manifest.pids)
         run = f"{run}-resumed{time.time_ns() % 1_000_000:06d}"  # never the dead fleet's keys
-    if fleet.environment.kind != "world":
-        raise LaunchError(f"environment kind {fleet.environment.kind!r}: the robot bridge "
-                          f"offers no service command yet; the launcher can only start "
-                          f"`kind: world`")
     check_ports(fleet)
     started = cs_seeds(config, rep, base_seed)
     slots = 2 if fleet.parallel_training and any(len(g) > 1 for g in concurrent_groups(config)) \
         else 1
-    commands = _argv(fleet, run, started, slots)
+    if slots > 1 and fleet.environment.robot is not None:
+        raise LaunchError(f"{fleet.file}: the schedule trains two classifier systems at once, "
+                          f"each in its own world, but a robot-bridge environment is one "
+                          f"robot: set parallel_training: false")
+    log_dir = (out or fleet.output) / "logs" / f"r{rep}"
+    commands = _argv(fleet, run, started, slots, log_dir)
     remote_hosts = {n for n, h in fleet.hosts.items() if h.remote}
     connect = [fleet.endpoint("environment"),
                *(fleet.endpoint(f"coordinator.{n}") for n in fleet.classifier_systems),
@@ -332,7 +337,6 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
     security = fleet.security.zenoh_fields() if fleet.security is not None else {}
     zcfg = fleet_zenoh_config((fleet.endpoint("launcher"),), tuple(dict.fromkeys(connect)),
                               fleet.low_latency, security)
-    log_dir = (out or fleet.output) / "logs" / f"r{rep}"
     local = LocalSpawner(log_dir)
     if security:
         local.extra_env[SECURITY_ENV] = json.dumps(security)

@@ -35,6 +35,8 @@ from alecsys_net.yaml_where import (
     require,
     string,
 )
+from robot_bridge.robot_model import LESIONS
+from robot_bridge.trainers import TRAINERS
 from world.config import WorldConfig
 
 FleetArchitecture = Literal["monolithic", "switch"]
@@ -82,6 +84,37 @@ class Process:
     endpoint: str
 
 
+BENCH = "bench"
+"""`port: bench`: the environment service starts a bench robot on a pseudo-terminal itself."""
+_ROBOT_KEYS = {"trainer", "lesion"}
+
+
+@dataclass(frozen=True, slots=True)
+class RobotSetup:
+    """`kind: robot-bridge`: the serial port and the trainer (docs/robot.md)."""
+
+    port: str
+    """A device path, a pyserial URL (socket://host:port), or `bench`."""
+    trainer: str = "result"
+    """The reinforcement program: reward-the-intention or reward-the-result (section 6.3)."""
+    lesion: str = "none"
+    """The bench robot's condition (section 6.4); only with `port: bench`."""
+
+    def __post_init__(self) -> None:
+        if self.trainer not in TRAINERS:
+            raise ValueError(f"trainer must be one of {', '.join(TRAINERS)}, got "
+                             f"{self.trainer!r}")
+        if self.lesion not in LESIONS:
+            raise ValueError(f"lesion must be one of {', '.join(LESIONS)}, got {self.lesion!r}")
+        if self.lesion != "none" and self.port != BENCH:
+            raise ValueError(f"lesions are the bench robot's: give port {BENCH!r} (a real "
+                             f"robot's lesions are made with a screwdriver)")
+
+    def argv(self) -> list[str]:
+        """The environment service's options for this robot."""
+        return ["--robot-port", self.port, "--trainer", self.trainer, "--lesion", self.lesion]
+
+
 @dataclass(frozen=True, slots=True)
 class Environment:
     kind: Literal["world", "robot-bridge"]
@@ -89,9 +122,9 @@ class Environment:
     world: WorldConfig | None
     """Checked world parameters (kind world); the schedule's predator mode overrides theirs."""
     parameters: dict[str, Any] = field(default_factory=dict)
-    """As written: passed through to the service (the robot bridge's are not checked here)."""
-    port: int | None = None
-    """The robot bridge's serial/TCP port setting, passed through."""
+    """As written (kind world: WorldConfig fields; kind robot-bridge: trainer, lesion)."""
+    robot: RobotSetup | None = None
+    """Kind robot-bridge: the checked port and parameters."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -232,6 +265,10 @@ def parse_fleet(text: str, file: str = "<yaml>") -> Fleet:
             f"must be true or false, got {parallel!r}")
     output = Path(string(doc.get("output", f"out/deploy/{run}"), where.child("output", doc)))
     checkpoint = _checkpoint(doc.get("checkpoint"), output, where.child("checkpoint", doc))
+    if checkpoint is not None and env.kind == "robot-bridge":
+        raise where.child("checkpoint", doc).error(
+            "a robot-bridge environment cannot be checkpointed: recovery rewinds the "
+            "environment, and a robot cannot be rewound")
     return Fleet(file=file, run=run, output=output, experiment=experiment, hosts=hosts,
                  launcher_host=launcher_host, environment=env, classifier_systems=css,
                  processes=processes, low_latency=low_latency, parallel_training=parallel,
@@ -352,11 +389,18 @@ def _environment(node: Any, hosts: dict[str, Host], where: Where) -> Environment
     host = _host_ref(m.get("host"), hosts, where.child("host", m))
     pw = where.child("parameters", m)
     params = dict(mapping(m.get("parameters", {}) or {}, pw))
-    port = None
     if kind == "robot-bridge":
         require(m, ("port",), where)
-        port = integer(m["port"], where.child("port", m), 1)
-        return Environment("robot-bridge", host, None, params, port)
+        port = string(m["port"], where.child("port", m))
+        check_keys(params, _ROBOT_KEYS, pw)
+        trainer = choice(params.get("trainer", "result"), TRAINERS,
+                         pw.child("trainer", params))
+        lesion = choice(params.get("lesion", "none"), LESIONS, pw.child("lesion", params))
+        try:
+            robot = RobotSetup(port, trainer, lesion)
+        except ValueError as err:
+            raise pw.child("lesion", params).error(str(err)) from err
+        return Environment("robot-bridge", host, None, params, robot)
     if "port" in m:
         raise where.child("port", m).error("only a robot-bridge environment takes a port")
     world_fields = set(WorldConfig.__dataclass_fields__) - {"predator_mode"}

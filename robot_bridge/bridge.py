@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import IO, Any, Protocol
@@ -207,6 +208,29 @@ class RobotBridge:
         if self._log is not None:
             entry["t"] = round(time.time(), 6)
             self._log.write(json.dumps(entry) + "\n")
+
+
+BENCH_ROBOT = ("robot_bridge.bench_robot",)
+"""`python -m` module (and leading arguments) that starts the bench robot."""
+
+
+@contextmanager
+def bench_bridge(lesion: str = "none", lamp_moves: Sequence[int] = (),
+                 log: str | Path | None = None, command: Sequence[str] = BENCH_ROBOT,
+                 env: dict[str, str] | None = None) -> Iterator[RobotBridge]:
+    """A bench-robot process on a new pseudo-terminal and the bridge on it; both are
+    stopped on exit.  `command`/`env` let a fleet service start it so that it dies with
+    the service (deploy/envservice.py)."""
+    from alecsys_net.testing import ProcessGroup
+
+    args = ["--port", "pty", "--lesion", lesion]
+    for cycle in lamp_moves:
+        args += ["--lamp-move", str(cycle)]
+    with ProcessGroup() as group:
+        proc = group.spawn(command[0], *command[1:], *args, env=env)
+        path = group.wait_for_line(proc, r"^PORT ").split(maxsplit=1)[1]
+        with RobotBridge(path, log=log) as bridge:
+            yield bridge
 
 
 def replay_steps(path: str | Path) -> Iterator[tuple[tuple[int, int], RobotSensors]]:

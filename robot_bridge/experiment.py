@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from alecsys_net.errors import CliError
-from robot_bridge.bridge import LocalRobot, RobotBridge, RobotLink
+from robot_bridge.bridge import LocalRobot, RobotLink, bench_bridge
 from robot_bridge.learner import RobotLearner
 from robot_bridge.robot_model import (
     AHEAD_HALF_WIDTH,
@@ -152,17 +152,9 @@ def run_serial(lesion: str, trainer: str, seed: int, cycles: int = CYCLES,
                log: Path | None = None,
                observer: Callable[[int, float, float], None] | None = None) -> RunTrace:
     """The real chain: a bench-robot process on a new pseudo-terminal, the bridge on it."""
-    from alecsys_net.testing import ProcessGroup
-
     _, move = condition(lesion, cycles)
-    args = ["--port", "pty", "--lesion", lesion]
-    if move is not None:
-        args += ["--lamp-move", str(move)]
-    with ProcessGroup() as group:
-        proc = group.spawn("robot_bridge.bench_robot", *args)
-        path = group.wait_for_line(proc, r"^PORT ").split(maxsplit=1)[1]
-        with RobotBridge(path, log=log) as bridge:
-            return run_once(bridge, trainer, seed, cycles, lesion, move, observer)
+    with bench_bridge(lesion, () if move is None else (move,), log) as bridge:
+        return run_once(bridge, trainer, seed, cycles, lesion, move, observer)
 
 
 def summarise(traces: Sequence[RunTrace]) -> dict[str, Any]:

@@ -9,7 +9,7 @@ import pytest
 
 from alecsys_net.errors import ConfigError
 from deploy.launcher import quick
-from deploy.schema import load_fleet, parse_fleet
+from deploy.schema import RobotSetup, load_fleet, parse_fleet
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "deploy" / "examples"
 
@@ -125,16 +125,38 @@ def test_not_yaml_and_missing_file(tmp_path: Path) -> None:
         load_fleet(tmp_path / "nope.yaml")
 
 
-def test_robot_bridge_is_passed_through() -> None:
-    text = _bad("  kind: world\n  parameters: {arena_width: 80}",
-                "  kind: robot-bridge\n  port: /dev/ttyUSB0")
-    with pytest.raises(ConfigError, match=r"environment\.port: must be an integer"):
-        parse_fleet(text, "bad.yaml")
-    text = _bad("  kind: world\n  parameters: {arena_width: 80}",
-                "  kind: robot-bridge\n  port: 5\n  parameters: {baud: 9600}")
-    f = parse_fleet(text, "rb.yaml")
-    assert f.environment.kind == "robot-bridge" and f.environment.port == 5
-    assert f.environment.parameters == {"baud": 9600} and f.environment.world is None
+def _robot_env(body: str) -> str:
+    return _bad("  kind: world\n  parameters: {arena_width: 80}", "  kind: robot-bridge\n" + body)
+
+
+def test_robot_bridge_environment_is_checked() -> None:
+    f = parse_fleet(_robot_env("  port: /dev/ttyUSB0"), "rb.yaml")
+    assert f.environment.kind == "robot-bridge" and f.environment.world is None
+    assert f.environment.robot == RobotSetup("/dev/ttyUSB0", "result", "none")
+    f = parse_fleet(_robot_env("  port: bench\n  parameters: {trainer: intention, "
+                               "lesion: bad-motors}"), "rb.yaml")
+    assert f.environment.robot == RobotSetup("bench", "intention", "bad-motors")
+    assert f.environment.robot.argv() == ["--robot-port", "bench", "--trainer", "intention",
+                                          "--lesion", "bad-motors"]
+
+
+@pytest.mark.parametrize(("body", "fragments"), [
+    ("  parameters: {trainer: result}", ["rb.yaml:7: environment: missing required key 'port'"]),
+    ("  port: 5", ["environment.port: must be a non-empty string, got 5"]),
+    ("  port: bench\n  parameters: {trainer: results}",
+     ["environment.parameters.trainer", "did you mean 'result'"]),
+    ("  port: bench\n  parameters: {baud: 9600}",
+     ["environment.parameters.baud: unknown key"]),
+    ("  port: /dev/ttyUSB0\n  parameters: {lesion: blind-eye}",
+     ["environment.parameters.lesion", "lesions are the bench robot's"]),
+    ("  port: bench\ncheckpoint: {every: 100}",
+     ["checkpoint", "a robot cannot be rewound"]),
+])
+def test_robot_bridge_errors_name_the_key(body: str, fragments: list[str]) -> None:
+    with pytest.raises(ConfigError) as err:
+        parse_fleet(_robot_env(body), "rb.yaml")
+    for fragment in fragments:
+        assert fragment in str(err.value), str(err.value)
 
 
 SECURE = """\

@@ -330,10 +330,13 @@ test_yaml, test_yaml_slow = properties("yaml", yaml_texts() | st.text(max_size=2
 
 
 # --- fleet files: the topology YAML, the launcher's checkpoint folder ---------------------
-_FLEET = (Path(__file__).parents[1] / "deploy/examples/switch-modular.yaml").read_text()
+_EXAMPLES = Path(__file__).parents[1] / "deploy/examples"
+_FLEET = (_EXAMPLES / "switch-modular.yaml").read_text()
+_ROBOT_FLEET = (_EXAMPLES / "robot-bench.yaml").read_text()
 _FLEET_CHARS = st.sampled_from([*":-[]{},#&*!|>'\"%@` \n\tabcxyz019.", "run", "schedule",
                                 "classifier_systems", "workers", "topology", "tree:2",
-                                "checkpoint", "zenoh", "auth", "tls", "hosts", "~"])
+                                "checkpoint", "zenoh", "auth", "tls", "hosts", "~",
+                                "robot-bridge", "port", "bench", "trainer", "lesion"])
 
 
 def _fleet(text: str) -> None:
@@ -343,7 +346,8 @@ def _fleet(text: str) -> None:
 
 
 test_fleet_yaml, test_fleet_yaml_slow = properties(
-    "fleet-yaml", edited_text(_FLEET, _FLEET_CHARS) | st.text(max_size=200), _fleet)
+    "fleet-yaml", edited_text(_FLEET, _FLEET_CHARS) | edited_text(_ROBOT_FLEET, _FLEET_CHARS)
+    | st.text(max_size=200), _fleet)
 
 
 def _manifest_bytes() -> bytes:

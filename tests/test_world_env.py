@@ -23,8 +23,10 @@ def test_registered_once() -> None:
 
 
 def test_passes_check_env() -> None:
-    check_env(AutoNoMouseEnv(render_mode="rgb_array"), skip_render_check=False)
-    check_env(AutoNoMouseEnv())
+    """Made through the registry (so the checker also tries the other render modes)."""
+    check_env(gymnasium.make(world.ENV_ID, render_mode="rgb_array").unwrapped,
+              skip_render_check=False)
+    check_env(gymnasium.make(world.ENV_ID).unwrapped)
 
 
 def test_spaces_and_actions() -> None:

@@ -13,7 +13,7 @@ import sys
 import threading
 from collections.abc import Callable
 from types import FrameType
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 import msgpack
 
@@ -33,7 +33,7 @@ from world.messages import (
 )
 from world.motion import MOTOR_COMMANDS
 from world.sensors import Sensors
-from world.sim import StepOutcome, World
+from world.sim import Scene, StepOutcome, World
 
 Req = TypeVar("Req")
 
@@ -47,12 +47,30 @@ def world_key(run: str, what: str) -> str:
     return f"alecsys/{run}/world/{what}"
 
 
+class ServedWorld(Protocol):
+    """What the service serves: a `World`, or the robot behind the world's interface
+    (robot_bridge/as_world.py)."""
+
+    config: WorldConfig
+
+    def reset(self, seed: int) -> Sensors: ...
+
+    def step(self, left: int, right: int) -> StepOutcome: ...
+
+    def scene(self) -> Scene: ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def load_state(self, state: dict[str, Any]) -> None: ...
+
+
 class WorldService(Closeable):
     """Serves one World over a transport; requests are handled one at a time."""
 
-    def __init__(self, transport: Transport, run: str, config: WorldConfig | None = None) -> None:
+    def __init__(self, transport: Transport, run: str, config: WorldConfig | None = None,
+                 world: ServedWorld | None = None) -> None:
         self.run = run
-        self.world = World(config)
+        self.world: ServedWorld = world if world is not None else World(config)
         self._reset_done = False
         self._lock = threading.Lock()
         self.errors = 0
