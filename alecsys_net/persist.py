@@ -35,6 +35,10 @@ def population_to_dict(pop: Population) -> dict[str, Any]:
                        for name in _DTYPES}}
 
 
+MAX_STRENGTH = 1e9
+"""Largest |strength| a file may hold: 2^16-scaled, 2^16 such rules still sum in an int64."""
+
+
 def population_from_dict(d: Any, where: str) -> Population:
     if not isinstance(d, dict) or not {"k", "n", "arrays"} <= d.keys():
         raise PopulationFileError(f"{where}: expected a map with k, n and arrays")
@@ -54,6 +58,9 @@ def population_from_dict(d: Any, where: str) -> Population:
         values[name] = np.frombuffer(raw, dtype=dtype).copy()
         if dtype == "float64" and not np.isfinite(values[name]).all():
             raise PopulationFileError(f"{where}: array {name} holds NaN or infinite values")
+    if n and float(np.abs(values["strength"]).max()) > MAX_STRENGTH:
+        raise PopulationFileError(f"{where}: a strength beyond +-{MAX_STRENGTH:g} (the energy's "
+                                  f"fixed-point sums would overflow)")
     return Population(k, **values)
 
 

@@ -118,6 +118,12 @@ def test_bad_population_files(tmp_path: Path) -> None:
     (tmp_path / "short").write_bytes(msgpack.packb(doc))
     with pytest.raises(PopulationFileError, match="array strength should hold"):
         load_population(tmp_path / "short")
+    strength = np.frombuffer(msgpack.unpackb(raw)["population"]["arrays"]["strength"]).copy()
+    strength[0] = 1e12  # finite, but its fixed-point energy would overflow the int64 sums
+    doc["population"]["arrays"]["strength"] = strength.tobytes()
+    (tmp_path / "huge").write_bytes(msgpack.packb(doc))
+    with pytest.raises(PopulationFileError, match=r"a strength beyond \+-1e\+09"):
+        load_population(tmp_path / "huge")
     with pytest.raises(PopulationFileError, match="cannot read"):
         load_population(tmp_path / "missing")
 
