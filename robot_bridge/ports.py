@@ -14,6 +14,8 @@ import tty
 from collections.abc import Callable
 from typing import Any, Protocol
 
+from alecsys_net.errors import AlecsysError
+
 
 class Port(Protocol):
     def read(self, size: int = 1) -> bytes: ...
@@ -23,11 +25,18 @@ class Port(Protocol):
     def close(self) -> None: ...
 
 
+class PortError(AlecsysError):
+    """A serial port that cannot be opened (no such device, a bad URL, no permission)."""
+
+
 def open_serial(url: str, timeout: float = 0.02) -> Port:
     """A device path (/dev/ttyUSB0, /dev/pts/3) or a pyserial URL (loop://, socket://...)."""
     import serial
 
-    return SerialPort(serial.serial_for_url(url, baudrate=115200, timeout=timeout))
+    try:
+        return SerialPort(serial.serial_for_url(url, baudrate=115200, timeout=timeout))
+    except (serial.SerialException, ValueError) as err:
+        raise PortError(f"cannot open serial port {url!r}: {err}") from None
 
 
 class SerialPort:

@@ -11,7 +11,7 @@ import pytest
 
 from robot_bridge.bench_robot import BenchRobotServer
 from robot_bridge.bridge import LocalRobot, RobotBridge, RobotLinkError, replay_steps
-from robot_bridge.ports import FaultyPort, PtyPort, open_serial
+from robot_bridge.ports import FaultyPort, PortError, PtyPort, open_serial
 from robot_bridge.robot_model import RobotModel, lesion_config
 
 Fault = Callable[[int, bytes], bytes]
@@ -128,6 +128,13 @@ def test_loopback_is_not_a_robot() -> None:
     """On loop:// the bridge hears its own requests: not replies, so no HELLO."""
     with pytest.raises(RobotLinkError, match="no HELLO"):
         RobotBridge("loop://", hello_timeout=0.3, timeout=0.05)
+
+
+@pytest.mark.parametrize(("url", "why"), [("/dev/ttyNOPE", "No such file"),
+                                           ("bogus://x", "invalid URL")])
+def test_unopenable_port_is_named(url: str, why: str) -> None:
+    with pytest.raises(PortError, match=f"cannot open serial port '{url}'.*{why}"):
+        RobotBridge(url)
 
 
 def test_robot_refuses_motor_before_reset() -> None:
