@@ -20,6 +20,7 @@ from pathlib import Path
 from alecsys_net.lifetime import stop_on_signals
 from alecsys_net.transport import Transport
 from deploy import keys
+from deploy.child import PARENT_ENV
 from deploy.schema import BENCH, RobotSetup
 from deploy.watchdog import wait_while_launcher_lives
 from world.service import WorldService
@@ -67,7 +68,7 @@ def _services(transport: Transport, run: str, slots: int, robot: RobotSetup | No
     if frames_log is not None:
         frames_log.parent.mkdir(parents=True, exist_ok=True)
     with (bench_bridge(robot.lesion, log=frames_log, command=("deploy.child", "bench-robot"),
-                       env={"ALECSYS_PARENT_PID": str(os.getpid())})
+                       env={PARENT_ENV: str(os.getpid())})
           if robot.port == BENCH else RobotBridge(robot.port, log=frames_log)) as link:
         print(f"environment: robot {link.robot_id!r} on {robot.port}, trainer "
               f"{robot.trainer}", file=sys.stderr, flush=True)

@@ -17,6 +17,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
+from itertools import pairwise
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -170,9 +172,8 @@ class RemoteSpawner:
             self._call("stop", StopRunRequest(self.run), StatusReply, timeout=20.0)
 
 
-def leftover_pids(run: str) -> list[int]:
-    """Processes on this machine started for run ``run`` (any replication) that still exist:
-    after a launch ends this must be empty (tests use it to find orphans)."""
+def pids_where(matches: Callable[[list[bytes]], bool]) -> list[int]:
+    """Processes on this machine whose command line (argv as bytes) ``matches``."""
     found = []
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -181,8 +182,17 @@ def leftover_pids(run: str) -> list[int]:
             argv = (entry / "cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        for i, arg in enumerate(argv[:-1]):
-            if arg == b"--run" and argv[i + 1].decode(errors="replace").startswith(f"{run}-r"):
-                found.append(int(entry.name))
-                break
+        if matches(argv):
+            found.append(int(entry.name))
     return found
+
+
+def leftover_pids(run: str) -> list[int]:
+    """Processes on this machine started for run ``run`` (any replication) that still exist:
+    after a launch ends this must be empty (tests use it to find orphans)."""
+
+    def of_run(argv: list[bytes]) -> bool:
+        return any(arg == b"--run" and value.decode(errors="replace").startswith(f"{run}-r")
+                   for arg, value in pairwise(argv))
+
+    return pids_where(of_run)

@@ -631,22 +631,24 @@ class Supervisor:
         self.store.write_manifest(self.manifest)
 
 
-def _check_cs(kind: type) -> Callable[[bytes], None]:
+def _check(kind: type, refusal: type[ErrorReply] | type[WorldErrorReply], who: str
+           ) -> Callable[[bytes], None]:
+    """A reply check: ``kind`` or a ``refusal``, which becomes an error naming ``who``."""
+
     def check(data: bytes) -> None:
-        reply: Any = decode(data, (kind, ErrorReply))
-        if isinstance(reply, ErrorReply):
-            raise AlecsysError(f"coordinator: {reply.reason}")
+        reply: Any = decode(data, (kind, refusal))
+        if isinstance(reply, refusal):
+            raise AlecsysError(f"{who}: {reply.reason}")
 
     return check
+
+
+def _check_cs(kind: type) -> Callable[[bytes], None]:
+    return _check(kind, ErrorReply, "coordinator")
 
 
 def _check_world(kind: type) -> Callable[[bytes], None]:
-    def check(data: bytes) -> None:
-        reply: Any = decode(data, (kind, WorldErrorReply))
-        if isinstance(reply, WorldErrorReply):
-            raise AlecsysError(f"world: {reply.reason}")
-
-    return check
+    return _check(kind, WorldErrorReply, "world")
 
 
 class GuardedCS(RemoteCS):

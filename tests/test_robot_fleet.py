@@ -18,7 +18,7 @@ from alecsys_net.experiments.runner import run_one
 from alecsys_net.testing import ProcessGroup, free_port
 from deploy.launcher import LaunchError, launch, quick
 from deploy.schema import load_fleet, parse_fleet
-from deploy.spawner import leftover_pids
+from deploy.spawner import leftover_pids, pids_where
 from robot_bridge.as_world import RobotWorld
 from robot_bridge.bridge import LocalRobot
 from robot_bridge.robot_model import RobotModel, lesion_config
@@ -29,15 +29,7 @@ ROBOT_FLEET = EXAMPLES / "robot-bench.yaml"
 
 def _bench_robots() -> list[int]:
     """Bench-robot processes a fleet service started (they must die with it)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        try:
-            argv = (entry / "cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if b"deploy.child" in argv and b"bench-robot" in argv:
-            found.append(int(entry.name))
-    return found
+    return pids_where(lambda argv: b"deploy.child" in argv and b"bench-robot" in argv)
 
 
 def _gone(run: str, within: float = 10.0) -> bool:
