@@ -45,18 +45,30 @@ class Config:
     """Every CS on the star topology instead of the file's."""
     low_latency: bool = False
     """``zenoh: low_latency: true`` instead of the file's setting."""
+    coordinator_slice: bool = False
+    """``coordinator_slice: true`` for every CS of 2 or more workers: the coordinator holds
+    partition 0, one worker process fewer."""
+
+    @property
+    def rewrite(self) -> tuple[bool, bool, bool]:
+        """What of the fleet file this configuration changes (configurations that change
+        the same share one parsed fleet)."""
+        return self.star, self.low_latency, self.coordinator_slice
 
 
 CONFIGS = [Config("before", False, "codec", "pump"), Config("merged", True, "codec", "pump"),
            Config("fixed", False, "fixed", "pump"), Config("blocking", False, "codec"),
            Config("after", True, "fixed"), Config("after+star", True, "fixed", star=True),
-           Config("after+lowlatency", True, "fixed", low_latency=True)]
+           Config("after+lowlatency", True, "fixed", low_latency=True),
+           Config("after+slice", True, "fixed", coordinator_slice=True),
+           Config("after+slice+star", True, "fixed", star=True, coordinator_slice=True)]
 
 
-def cut(path: str, cycles: int, star: bool = False, low_latency: bool = False) -> Fleet:
+def cut(path: str, cycles: int, star: bool = False, low_latency: bool = False,
+        coordinator_slice: bool = False) -> Fleet:
     """The fleet file with every phase cut to ``cycles`` (one replication), its classifier
     systems on the star topology if ``star``, on Zenoh's low-latency transport if
-    ``low_latency``."""
+    ``low_latency``, each coordinator holding a slice if ``coordinator_slice``."""
     text = Path(path).read_text()
     text = re.sub(r"cycles: *\d+", f"cycles: {cycles}", text)
     text = re.sub(r"replications: *\d+", "replications: 1", text)
@@ -64,6 +76,9 @@ def cut(path: str, cycles: int, star: bool = False, low_latency: bool = False) -
         text = re.sub(r"topology: *\S+", "topology: star", text)
     if low_latency:
         text = re.sub(r"^zenoh:\n", "zenoh:\n  low_latency: true\n", text, flags=re.M)
+    if coordinator_slice:
+        text = re.sub(r"^( +)workers: *([2-9]|\d\d+) *$", r"\g<0>\n\1coordinator_slice: true",
+                      text, flags=re.M)
     return parse_fleet(text, path)
 
 
@@ -85,15 +100,13 @@ def main() -> None:
                         help=f"configurations to run, of {[c.name for c in CONFIGS]}")
     args = parser.parse_args()
     configs = [c for c in CONFIGS if args.only is None or c.name in args.only]
-    fleets = {(c.star, c.low_latency): cut(args.file, args.cycles, c.star, c.low_latency)
-              for c in configs}
+    fleets = {c.rewrite: cut(args.file, args.cycles, *c.rewrite) for c in configs}
     got: dict[Config, list[LaunchTiming]] = {c: [] for c in configs}
     shas: dict[Config, set[str]] = {c: set() for c in configs}
     with tempfile.TemporaryDirectory(prefix="alecsys-launch-bench-") as tmp:
         for r in range(args.rounds):
             for cfg in configs:
-                timing, sha = measure(cfg, fleets[(cfg.star, cfg.low_latency)],
-                                     Path(tmp) / cfg.name)
+                timing, sha = measure(cfg, fleets[cfg.rewrite], Path(tmp) / cfg.name)
                 got[cfg].append(timing)
                 shas[cfg].add(sha)
                 print(f"round {r + 1} {cfg.name}: {timing.cycles_per_second:,.1f} cycles/s, "
@@ -111,8 +124,9 @@ def main() -> None:
         cpu = med([t.cpu_ms_per_cycle for t in timings])
         b_cps = med([t.cycles_per_second for t in base])
         b_cpu = med([t.cpu_ms_per_cycle for t in base])
-        topology = ("star" if cfg.star else "file's") + (", low latency" if cfg.low_latency
-                                                        else "")
+        topology = (("star" if cfg.star else "file's")
+                    + (", low latency" if cfg.low_latency else "")
+                    + (", coordinator slice" if cfg.coordinator_slice else ""))
         print(f"| {cfg.name} | {'with decide' if cfg.merge else 'alone'} | {cfg.layout} | "
               f"{cfg.receive} | {topology} | {cps:,.1f} | {cps / b_cps:.2f}x | {cpu:.3f} | "
               f"{cpu / b_cpu:.2f}x | "

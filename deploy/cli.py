@@ -68,6 +68,9 @@ def register(subparsers: Any) -> None:
                    "(its workers start from its slices)")
     c.add_argument("--checkpoint-root", metavar="DIR", help="the replication's checkpoint "
                    "folder: checkpoint requests name folders relative to it")
+    c.add_argument("--hold-slice", action="store_true", help="hold partition 0 of the "
+                   "population here (its workers hold 1..N, `alecsys worker "
+                   "--first-partition 1`); checkpoints and --restore include it")
     c.set_defaults(handler=run_coordinator)
 
     e = subparsers.add_parser("env-service", help="the fleet's environment service (worlds "
@@ -198,7 +201,7 @@ def run_coordinator(args: argparse.Namespace) -> int:
     return run(CoordinatorConfig(args.run, args.cs, params, args.seed, args.topology,
                                  args.listen, tuple(args.workers_at), args.low_latency,
                                  args.startup_timeout, args.restore, args.checkpoint_root,
-                                 args.receive or FLEET_RECEIVE))
+                                 args.receive or FLEET_RECEIVE, args.hold_slice))
 
 
 def run_env(args: argparse.Namespace) -> int:

@@ -47,13 +47,18 @@ from alecsys_net.deploy.messages import (
 from alecsys_net.deploy.watchdog import wait_while_launcher_lives
 from alecsys_net.fleet.backend import DistributedBackend
 from alecsys_net.fleet.topology import Topology
+from alecsys_net.ics.cfslice import CFSlice
 from alecsys_net.ics.classifier_system import ClassifierSystem
+from alecsys_net.ics.inprocess import partition_gids
 from alecsys_net.ics.params import ICSParams
+from alecsys_net.ics.population import random_population
 from alecsys_net.net import keys
 from alecsys_net.net.codec import DecodeError, decode, encode
 from alecsys_net.net.keys import FleetKeys, cs_status_key
 from alecsys_net.net.procs import stop_on_signals
 from alecsys_net.net.transport import Receive, Sample
+from alecsys_net.store import folder as ckfolder
+from alecsys_net.store.persist import load_population
 from alecsys_net.telemetry.observe import CoordinatorTelemetry
 from alecsys_net.telemetry.sinks import TelemetryPublisher
 from alecsys_net.workers.local import FLEET_RECEIVE
@@ -78,6 +83,13 @@ class CoordinatorConfig:
     inside it."""
     receive: Receive = FLEET_RECEIVE
     """How the session receives (`ZenohConfig.receive`)."""
+    hold_slice: bool = False
+    """This process holds partition 0 (from ``restore``'s ``slice-0`` or the seed); the
+    workers hold the rest."""
+
+    @property
+    def partitions(self) -> int:
+        return len(self.workers_at) + self.hold_slice
 
 
 class CoordinatorService:
@@ -187,6 +199,15 @@ def _exit_now(signum: int, frame: FrameType | None) -> None:
     raise SystemExit(128 + signum)
 
 
+def _own_slice(cfg: CoordinatorConfig) -> CFSlice:
+    """Partition 0: the checkpoint's ``slice-0`` when restoring, else the seed's rules."""
+    if cfg.restore is not None:
+        return CFSlice(cfg.params, cfg.seed,
+                       load_population(Path(cfg.restore) / ckfolder.slice_name(0)))
+    gids = partition_gids(cfg.params.population, cfg.partitions)[0]
+    return CFSlice(cfg.params, cfg.seed, random_population(cfg.params, cfg.seed, gids))
+
+
 def run_coordinator(cfg: CoordinatorConfig) -> int:
     from alecsys_net.net.session import fleet_zenoh_config
     from alecsys_net.net.zenoh import ZenohTransport
@@ -200,15 +221,16 @@ def run_coordinator(cfg: CoordinatorConfig) -> int:
     zcfg = fleet_zenoh_config((cfg.listen,), tuple(cfg.workers_at), cfg.low_latency,
                               receive=cfg.receive)
     with ZenohTransport(zcfg) as transport:
+        restored = None
+        if cfg.restore is not None:
+            restored = fleet_checkpoint.read_cs_checkpoint(cfg.restore, cfg.params, cfg.seed,
+                                                           cfg.partitions)
         backend = DistributedBackend(transport, FleetKeys(cfg.run, cfg.cs),
                                      Topology.parse(cfg.topology, len(cfg.workers_at)),
-                                     cfg.params, startup_timeout=cfg.startup_timeout)
+                                     cfg.params, startup_timeout=cfg.startup_timeout,
+                                     local=_own_slice(cfg) if cfg.hold_slice else None)
         stop_on_signals(stop)
         try:
-            restored = None
-            if cfg.restore is not None:
-                restored = fleet_checkpoint.read_cs_checkpoint(cfg.restore, cfg.params,
-                                                               cfg.seed, len(cfg.workers_at))
             cs = ClassifierSystem(cfg.params, cfg.seed, backend,
                                   None if restored is None else restored.state)
             if restored is not None:

@@ -365,10 +365,12 @@ def _argv(fleet: Fleet, run: str, started: dict[str, tuple[ICSParams, int]],
             fleet.endpoint(f"coordinator.{name}"), "--topology", cs.topology.spec,
             "--seed", str(seed), "--params-json", pj, "--workers-at", *eps, *low,
             "--receive", FLEET_RECEIVE]
-        for i in range(cs.workers):
-            out[f"worker.{name}.{i}"] = worker_argv(FleetKeys(run, name), i, cs.topology,
-                                                    params, seed, eps, fleet.low_latency,
-                                                    receive=FLEET_RECEIVE)
+        if cs.coordinator_slice:
+            out[f"coordinator.{name}"].append("--hold-slice")
+        for index, partition in enumerate(cs.partitions):
+            out[f"worker.{name}.{partition}"] = worker_argv(
+                FleetKeys(run, name), index, cs.topology, params, seed, eps, fleet.low_latency,
+                first_partition=cs.partitions.start, receive=FLEET_RECEIVE)
     return out
 
 
@@ -411,7 +413,7 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
     commands = _argv(fleet, run, started, slots, log_dir)
     for name, folder in initial.items():  # start from the saved file, not the seed
         commands[f"coordinator.{name}"] += ["--restore", str(folder)]
-        for i in range(fleet.classifier_systems[name].workers):
+        for i in fleet.classifier_systems[name].partitions:
             commands[f"worker.{name}.{i}"] += ["--slice", str(folder / f"slice-{i}.msgpack")]
     for role in placement:  # paths there are the agent's: relative, inside its work folder
         commands[role] = _relative_outputs(commands[role])
@@ -545,6 +547,7 @@ def write(fleet: Fleet, launched: Launched, seconds: float, out: Path | None = N
     folder = out or fleet.output
     engine = "launched fleet (zenoh), " + "; ".join(
         f"{cs.name}: {cs.workers} worker(s), {cs.topology.spec}"
+        + (" (the coordinator holds partition 0)" if cs.coordinator_slice else "")
         for cs in fleet.classifier_systems.values())
     doc: dict[str, object] = write_outputs(folder, launched.experiment, launched.results,
                                            seconds, RunInfo(engine, launched.experiment.seed))

@@ -69,7 +69,7 @@ _TLS_KEYS = {"root_ca_certificate", "listen_certificate", "listen_private_key"}
 _CHECKPOINT_KEYS = {"every", "dir"}
 _ENV_KEYS = {"kind", "host", "port", "parameters"}
 _CS_KEYS = {"population", "message_list", "workers", "topology", "host", "worker_hosts",
-            "params"}
+            "params", "coordinator_slice"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,10 +146,21 @@ class CSDeploy:
     name: str
     params: ICSParams
     workers: int
+    """Partitions of the population (the coordinator's own included)."""
     topology: Topology
+    """The worker processes' topology."""
     host: str
     """Where its coordinator runs."""
     worker_hosts: tuple[str, ...]
+    """One per worker process, in partition order."""
+    coordinator_slice: bool = False
+    """The coordinator holds partition 0 itself; worker processes hold 1..workers-1."""
+
+    @property
+    def partitions(self) -> range:
+        """The partitions its worker processes hold (each process's role index is its
+        partition, so ``worker.<cs>.<i>`` starts from ``slice-<i>`` of a checkpoint)."""
+        return range(int(self.coordinator_slice), self.workers)
 
 
 @dataclass(frozen=True, slots=True)
@@ -219,8 +230,9 @@ class Fleet:
         return self.processes[role].endpoint
 
     def worker_endpoints(self, cs: str) -> list[str]:
+        """The worker processes' endpoints, in partition order."""
         return [self.processes[f"worker.{cs}.{i}"].endpoint
-                for i in range(self.classifier_systems[cs].workers)]
+                for i in self.classifier_systems[cs].partitions]
 
 
 def load_fleet(path: str | Path) -> Fleet:
@@ -458,27 +470,44 @@ def _classifier_systems(node: Any, arch: str, hosts: dict[str, Host],
         if workers > population:
             raise cw.child("workers", c).error(f"{workers} workers for only {population} rules "
                                                f"(each worker needs at least one)")
+        own = _coordinator_slice(c, workers, cw)
+        processes = workers - own
         tw = cw.child("topology", c)
         spec = string(c.get("topology", "tree:2"), tw)
         try:
-            topology = Topology.parse(spec, workers)
+            topology = Topology.parse(spec, processes)
         except ConfigError as err:
-            hint = "" if "workers" in str(err) else f" (this CS has {workers} workers)"
+            hint = "" if "workers" in str(err) else f" (this CS has {processes} worker " \
+                                                    f"process(es))"
             raise tw.error(f"{err}{hint}") from err
         host = _host_ref(c.get("host"), hosts, cw.child("host", c))
         hw = cw.child("worker_hosts", c)
         placed = c.get("worker_hosts")
         if placed is None:
-            worker_hosts = (host,) * workers
+            worker_hosts = (host,) * processes
         else:
             if isinstance(placed, str):
-                placed = [placed] * workers
-            if not isinstance(placed, list) or len(placed) != workers:
-                raise hw.error(f"must be a host name or a list of {workers} host names (one "
-                               f"per worker), got {placed!r}")
+                placed = [placed] * processes
+            if not isinstance(placed, list) or len(placed) != processes:
+                raise hw.error(f"must be a host name or a list of {processes} host names (one "
+                               f"per worker process), got {placed!r}")
             worker_hosts = tuple(_host_ref(h, hosts, hw.child(i)) for i, h in enumerate(placed))
-        out[name] = CSDeploy(name, params, workers, topology, host, worker_hosts)
+        out[name] = CSDeploy(name, params, workers, topology, host, worker_hosts, own)
     return out
+
+
+def _coordinator_slice(c: dict[str, Any], workers: int, cw: Where) -> bool:
+    """``coordinator_slice: true``: the coordinator holds partition 0 (one process and its
+    messages fewer per cycle); it needs a second partition for a worker process."""
+    if "coordinator_slice" not in c:
+        return False
+    sw = cw.child("coordinator_slice", c)
+    own = c["coordinator_slice"]
+    if not isinstance(own, bool):
+        raise sw.error(f"must be true or false, got {own!r}")
+    if own and workers < 2:
+        raise sw.error(f"needs at least 2 workers (partitions), got {workers}")
+    return own
 
 
 def _schedule(node: Any, arch: str, where: Where, profile: str = "paper") -> tuple[Phase, ...]:
@@ -514,7 +543,8 @@ def roles(env: Environment, css: dict[str, CSDeploy]) -> list[tuple[str, str]]:
     out = [("environment", env.host)]
     for name, c in css.items():
         out.append((f"coordinator.{name}", c.host))
-        out += [(f"worker.{name}.{i}", h) for i, h in enumerate(c.worker_hosts)]
+        out += [(f"worker.{name}.{i}", h) for i, h in zip(c.partitions, c.worker_hosts,
+                                                           strict=True)]
     return out
 
 

@@ -248,15 +248,17 @@ class DistributedBackend:
 
     def checkpoint(self, cycle: int) -> list[Population]:
         """Every worker keeps a copy of its slice as checkpoint ``cycle`` and sends it here;
-        the slices in worker order.  Call at a cycle boundary, after ``cs.snapshot()``."""
+        the slices in partition order (the coordinator's own first, if it holds one).  Call
+        at a cycle boundary, after ``cs.snapshot()``."""
         seq = self._next_seq()
         self._publish_down(encode(CheckpointMsg(seq, cycle, GATHER_CHUNK_ROWS)))
         got = self._collect(seq, 60.0)
         if got is None:
             self.close()
             raise FleetError(f"cs {self.name!r}: checkpoint {cycle} incomplete")
-        return [population_from_wire([m for (w, _), m in got.items() if w == i])
-                for i in range(self.topology.workers)]
+        own = [] if self.local is None else [self.local.pop.take(slice(None))]
+        return own + [population_from_wire([m for (w, _), m in got.items() if w == i])
+                      for i in range(self.topology.workers)]
 
     def _collect(self, seq: int, timeout: float) -> dict[tuple[int, int], PopulationMsg] | None:
         """Every worker's PopulationMsg chunks for down message ``seq``; None on timeout."""

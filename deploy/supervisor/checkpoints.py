@@ -101,8 +101,10 @@ class Checkpointer:
             if replayed:
                 return
             reply: HeldCheckpointReply = decode(data, HeldCheckpointReply)
-            workers = sum(r.startswith(f"worker.{cs}.") for r in self.sup.commands)
-            check_file_list(reply.files, workers)
+            # a worker role's index is its partition; a coordinator may hold partition 0
+            partitions = 1 + max(int(r.rsplit(".", 1)[1]) for r in self.sup.commands
+                                 if r.startswith(f"worker.{cs}."))
+            check_file_list(reply.files, partitions)
             for _attempt in range(MAX_RECOVERIES):
                 if unit.failure is not None:
                     self.sup.recover(unit)
