@@ -66,6 +66,10 @@ def _bad(old: str, new: str) -> str:
     return GOOD.replace(old, new)
 
 
+def _slice(value: str, workers: int = 3) -> str:
+    return _bad("    workers: 3", f"    workers: {workers}\n    coordinator_slice: {value}")
+
+
 # (file text, expected fragments of the message): ten (and more) malformed files
 MALFORMED = {
     "typo-top-level": (_bad("architecture:", "architecure:"),
@@ -107,7 +111,27 @@ MALFORMED = {
                      ["zenoh", "no endpoint for launcher", "base_port"]),
     "bad-address": (_bad("{address: 10.0.0.2,", "{address: ten.0.0.2,"),
                     ["hosts.b.address", "must be an IP address"]),
+    "coordinator-slice-not-bool": (_slice("yes please"),
+                                   ["classifier_systems.global.coordinator_slice",
+                                    "must be true or false"]),
+    "coordinator-slice-one-worker": (_slice("true", workers=1),
+                                     ["classifier_systems.global.coordinator_slice",
+                                      "needs at least 2 workers"]),
+    "coordinator-slice-worker-hosts": (_slice("true"),
+                                       ["classifier_systems.global.worker_hosts",
+                                        "list of 2 host names"]),
 }
+
+
+def test_coordinator_slice_leaves_the_worker_processes_the_other_partitions() -> None:
+    f = parse_fleet(_slice("true").replace("worker_hosts: [a, b, b]", "worker_hosts: [a, b]"),
+                    "good.yaml")
+    cs = f.classifier_systems["global"]
+    assert cs.workers == 3 and cs.coordinator_slice and list(cs.partitions) == [1, 2]
+    assert cs.topology.workers == 2  # the worker processes' topology
+    assert [r for r in f.processes if r.startswith("worker.")] == ["worker.global.1",
+                                                                   "worker.global.2"]
+    assert f.worker_endpoints("global") == ["tcp/127.0.0.1:18003", "tcp/10.0.0.2:18004"]
 
 
 @pytest.mark.parametrize("name", sorted(MALFORMED))

@@ -42,8 +42,11 @@ def _free(port: int) -> bool:
     return True
 
 
-def _fleet_text(tmp_path: Path, initial: str, schedule: str = LEARN + TEST) -> str:
+def _fleet_text(tmp_path: Path, initial: str, schedule: str = LEARN + TEST,
+                coordinator_slice: bool = False) -> str:
     text = EXAMPLE.read_text()
+    if coordinator_slice:
+        text = text.replace("    workers: 3\n", "    workers: 3\n    coordinator_slice: true\n")
     text = re.sub(r"base_port: \d+", f"base_port: {_free_base_port()}", text)
     text = re.sub(r"output: .*", f"output: {tmp_path / 'out'}", text)
     return text.split("schedule:")[0] + "schedule:\n" + schedule + initial
@@ -58,11 +61,15 @@ def _saved(tmp_path: Path) -> Path:
     return tmp_path / "saved" / config.name / "run-0" / "global.msgpack"
 
 
-@pytest.mark.parametrize("schedule", [LEARN + TEST, TEST], ids=["learn-test", "test-only"])
-def test_launched_fleet_continues_a_saved_population(tmp_path: Path, schedule: str) -> None:
+@pytest.mark.parametrize(("schedule", "coordinator_slice"),
+                         [(LEARN + TEST, False), (TEST, False), (LEARN + TEST, True)],
+                         ids=["learn-test", "test-only", "learn-test-coordinator-slice"])
+def test_launched_fleet_continues_a_saved_population(tmp_path: Path, schedule: str,
+                                                     coordinator_slice: bool) -> None:
     saved = _saved(tmp_path)
     path = tmp_path / "fleet.yaml"
-    path.write_text(_fleet_text(tmp_path, f"initial: {{global: {saved}}}\n", schedule))
+    path.write_text(_fleet_text(tmp_path, f"initial: {{global: {saved}}}\n", schedule,
+                                coordinator_slice))
     fleet = load_fleet(path)
     assert fleet.config.initial == {"global": str(saved)}
     done = launch(fleet, out=tmp_path / "out", telemetry=False, log=lambda _: None)

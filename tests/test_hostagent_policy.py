@@ -127,3 +127,24 @@ def test_alecsys_host_refuses_an_open_agent_in_one_line(capsys: Any,
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--insecure" in err and "Traceback" not in err
     assert os.environ.get("ALECSYS_ZENOH_SECURITY") is None
+
+
+def test_the_commands_of_a_fleet_whose_coordinator_holds_a_slice_pass(tmp_path: Path) -> None:
+    """A remote host may be asked for a coordinator with --hold-slice and workers with
+    --first-partition (what `alecsys launch` builds for ``coordinator_slice: true``)."""
+    from alecsys_net.deploy.launcher import _argv
+    from alecsys_net.deploy.schema import load_fleet
+
+    example = Path(__file__).resolve().parents[1] / "deploy" / "examples"
+    text = (example / "paper-monolithic.yaml").read_text().replace(
+        "    workers: 3\n", "    workers: 3\n    coordinator_slice: true\n")
+    (tmp_path / "fleet.yaml").write_text(text)
+    fleet = load_fleet(tmp_path / "fleet.yaml")
+    cs = fleet.classifier_systems["global"]
+    commands = _argv(fleet, RUN, {"global": (cs.params, 1)}, 1, tmp_path)
+    assert "--hold-slice" in commands["coordinator.global"]
+    assert sorted(r for r in commands if r.startswith("worker.")) == ["worker.global.1",
+                                                                      "worker.global.2"]
+    for role, argv in commands.items():
+        assert check_spawn(argv, RUN, tmp_path)[0] == argv[0], role
+    assert commands["worker.global.2"][commands["worker.global.2"].index("--index") + 1] == "1"

@@ -32,11 +32,13 @@ pytestmark = pytest.mark.zenoh
 
 
 def fleet_yaml(folder: Path, cycles: int = 300, test: int = 100, every: int = 50,
-               population: int = 120, extra_zenoh: str = "") -> tuple[Path, str]:
-    """A 4-worker monolithic fleet on free loopback ports; (file, run name)."""
+               population: int = 120, extra_zenoh: str = "",
+               coordinator_slice: bool = False) -> tuple[Path, str]:
+    """A 4-worker monolithic fleet on free loopback ports (with ``coordinator_slice`` the
+    coordinator holds partition 0 and three worker processes the rest); (file, run name)."""
     run = f"rec{secrets.token_hex(3)}"
     roles = ["launcher", "environment", "coordinator.global",
-             *(f"worker.global.{i}" for i in range(4))]
+             *(f"worker.global.{i}" for i in range(int(coordinator_slice), 4))]
     eps = "\n".join(f"    {r}: tcp/127.0.0.1:{free_port()}" for r in roles)
     text = f"""run: {run}
 output: {folder}/out
@@ -47,7 +49,8 @@ zenoh:
 environment: {{kind: world}}
 architecture: monolithic
 classifier_systems:
-  global: {{population: {population}, workers: 4, topology: tree:2}}
+  global: {{population: {population}, workers: 4, topology: tree:2,
+           coordinator_slice: {str(coordinator_slice).lower()}}}
 checkpoint: {{every: {every}, dir: {folder}/ckpt}}
 schedule:
   - {{name: learn, cycles: {cycles}, learn: [global], rp: global}}
@@ -120,6 +123,23 @@ def test_worker_environment_and_coordinator_killed_in_one_launch(tmp_path: Path)
         assert 0 <= r["detect_s"] < 2.0 and 0 < r["recover_s"] < 30.0
         assert r["replayed"] > 0
     print("recoveries:", json.dumps(rec))
+    wait_gone(run)
+
+
+def test_a_coordinator_holding_a_slice_checkpoints_and_restores_it(tmp_path: Path) -> None:
+    """Its checkpoints carry its own partition as slice-0: after its SIGKILL the replacement
+    loads it, a replaced worker loads its own partition's slice, and the run is the
+    in-process one."""
+    path, run = fleet_yaml(tmp_path, cycles=250, coordinator_slice=True)
+    done = alecsys("launch", str(path), "--json", "--no-telemetry",
+                   "--kill", "worker:global.2@120", "--kill", "coordinator:global@220")
+    assert done.returncode == 0, done.stderr[-3000:]
+    doc = json.loads(done.stdout)
+    same_result(doc, in_process(path))
+    assert [r["process"] for r in doc["recoveries"]] == ["worker.global.2",
+                                                         "coordinator.global"]
+    assert [r["rolled_back_to"] for r in doc["recoveries"]] == [100, 200]
+    assert doc["launch"][0]["processes"] == 5  # environment, coordinator, three workers
     wait_gone(run)
 
 
