@@ -1,6 +1,6 @@
 """Cycles per second and CPU per cycle of a launched fleet (issue 17): the paper's monolithic
-fleet (deploy/examples/paper-monolithic.yaml: CS-global of 300 rules on 3 workers, tree:2,
-the simulated world as a service), launched from this process, every configuration side by
+fleet (deploy/examples/paper-monolithic.yaml: CS-global of 300 rules in 3 partitions, the
+simulated world as a service), launched from this process, every configuration side by
 side in interleaved rounds (the machine is shared: absolute figures drift, ratios hold).
 
 Configurations: whether a reinforcement travels with the next decide (one coordinator round
@@ -8,8 +8,10 @@ trip per cycle, `deploy.remote_cs.MERGE_REINFORCE`) or on its own (two), how the
 messages travel (`fleet.layout`: fixed binary layout or the codec; ALECSYS_HOT_LAYOUT in the
 spawned processes' environment), how the coordinator and workers receive (a pump thread per
 subscription, or blocking on Zenoh's channel: their `--receive`) and the CS's topology (the
-file's, or star).  "before" is the launched fleet as it was when issue 17 was filed (separate
-reinforce, codec, pump threads).  Every configuration must print the same population_sha256.
+file's, tree:2 or star) and whether the coordinator holds a slice (``coordinator_slice``).
+"before" is the launched fleet as it was when issue 17 was filed (tree:2 over 3 worker
+processes, separate reinforce, codec, pump threads); "file" is the fleet file as it is.
+Every configuration must print the same population_sha256.
 
 - cycles/s and CPU ms/cycle: `launch --json`'s window (LaunchTiming), from the end of the
   first world step to the end of the run, CPU summed over the launcher and every process it
@@ -41,44 +43,46 @@ class Config:
     merge: bool
     layout: str
     receive: Receive = "blocking"
-    star: bool = False
-    """Every CS on the star topology instead of the file's."""
+    topology: str | None = "tree:2"
+    """Every CS on this topology (None: the file's)."""
+    coordinator_slice: bool | None = False
+    """``coordinator_slice`` of every CS of 2 or more workers (None: the file's)."""
     low_latency: bool = False
     """``zenoh: low_latency: true`` instead of the file's setting."""
-    coordinator_slice: bool = False
-    """``coordinator_slice: true`` for every CS of 2 or more workers: the coordinator holds
-    partition 0, one worker process fewer."""
 
     @property
-    def rewrite(self) -> tuple[bool, bool, bool]:
+    def rewrite(self) -> tuple[str | None, bool | None, bool]:
         """What of the fleet file this configuration changes (configurations that change
         the same share one parsed fleet)."""
-        return self.star, self.low_latency, self.coordinator_slice
+        return self.topology, self.coordinator_slice, self.low_latency
 
 
+# "before" and the issue-17 steps are the paper's fleet as filed: tree:2, 3 worker processes
 CONFIGS = [Config("before", False, "codec", "pump"), Config("merged", True, "codec", "pump"),
            Config("fixed", False, "fixed", "pump"), Config("blocking", False, "codec"),
-           Config("after", True, "fixed"), Config("after+star", True, "fixed", star=True),
+           Config("after", True, "fixed"), Config("after+star", True, "fixed", topology="star"),
            Config("after+lowlatency", True, "fixed", low_latency=True),
            Config("after+slice", True, "fixed", coordinator_slice=True),
-           Config("after+slice+star", True, "fixed", star=True, coordinator_slice=True)]
+           Config("file", True, "fixed", topology=None, coordinator_slice=None)]
 
 
-def cut(path: str, cycles: int, star: bool = False, low_latency: bool = False,
-        coordinator_slice: bool = False) -> Fleet:
+def cut(path: str, cycles: int, topology: str | None = None,
+        coordinator_slice: bool | None = None, low_latency: bool = False) -> Fleet:
     """The fleet file with every phase cut to ``cycles`` (one replication), its classifier
-    systems on the star topology if ``star``, on Zenoh's low-latency transport if
-    ``low_latency``, each coordinator holding a slice if ``coordinator_slice``."""
+    systems on ``topology`` and ``coordinator_slice`` (None: the file's), on Zenoh's
+    low-latency transport if ``low_latency``."""
     text = Path(path).read_text()
     text = re.sub(r"cycles: *\d+", f"cycles: {cycles}", text)
     text = re.sub(r"replications: *\d+", "replications: 1", text)
-    if star:
-        text = re.sub(r"topology: *\S+", "topology: star", text)
+    if topology is not None:
+        text = re.sub(r"topology: *\S+", f"topology: {topology}", text)
     if low_latency:
         text = re.sub(r"^zenoh:\n", "zenoh:\n  low_latency: true\n", text, flags=re.M)
-    if coordinator_slice:
-        text = re.sub(r"^( +)workers: *([2-9]|\d\d+) *$", r"\g<0>\n\1coordinator_slice: true",
-                      text, flags=re.M)
+    if coordinator_slice is not None:
+        text = re.sub(r"^ +coordinator_slice: *\S+ *(#.*)?\n", "", text, flags=re.M)
+        if coordinator_slice:
+            text = re.sub(r"^( +)workers: *([2-9]|\d\d+) *(#.*)?$",
+                          r"\g<0>\n\1coordinator_slice: true", text, flags=re.M)
     return parse_fleet(text, path)
 
 
@@ -124,9 +128,10 @@ def main() -> None:
         cpu = med([t.cpu_ms_per_cycle for t in timings])
         b_cps = med([t.cycles_per_second for t in base])
         b_cpu = med([t.cpu_ms_per_cycle for t in base])
-        topology = (("star" if cfg.star else "file's")
+        topology = ((cfg.topology or "file's")
                     + (", low latency" if cfg.low_latency else "")
-                    + (", coordinator slice" if cfg.coordinator_slice else ""))
+                    + {True: ", coordinator slice", False: "", None: ", file's slice"}[
+                        cfg.coordinator_slice])
         print(f"| {cfg.name} | {'with decide' if cfg.merge else 'alone'} | {cfg.layout} | "
               f"{cfg.receive} | {topology} | {cps:,.1f} | {cps / b_cps:.2f}x | {cpu:.3f} | "
               f"{cpu / b_cpu:.2f}x | "

@@ -95,8 +95,8 @@ def _endpoint(value: str, ctx: _Context) -> str:
 
 
 def _topology(value: str, ctx: _Context) -> str:
-    if not re.fullmatch(r"(tree:[0-9]{1,4}|torus:[0-9]{1,4}x[0-9]{1,4})", value):
-        raise SpawnRefused(f"{value!r} is not a topology (tree:F or torus:RxC)")
+    if not re.fullmatch(r"(tree:[0-9]{1,4}|torus:[0-9]{1,4}x[0-9]{1,4}|star)", value):
+        raise SpawnRefused(f"{value!r} is not a topology (tree:F, torus:RxC or star)")
     return value
 
 

@@ -45,8 +45,9 @@ def _free(port: int) -> bool:
 def _fleet_text(tmp_path: Path, initial: str, schedule: str = LEARN + TEST,
                 coordinator_slice: bool = False) -> str:
     text = EXAMPLE.read_text()
-    if coordinator_slice:
-        text = text.replace("    workers: 3\n", "    workers: 3\n    coordinator_slice: true\n")
+    assert "    coordinator_slice: true\n" in text
+    if not coordinator_slice:
+        text = text.replace("    coordinator_slice: true\n", "")
     text = re.sub(r"base_port: \d+", f"base_port: {_free_base_port()}", text)
     text = re.sub(r"output: .*", f"output: {tmp_path / 'out'}", text)
     return text.split("schedule:")[0] + "schedule:\n" + schedule + initial
@@ -62,8 +63,8 @@ def _saved(tmp_path: Path) -> Path:
 
 
 @pytest.mark.parametrize(("schedule", "coordinator_slice"),
-                         [(LEARN + TEST, False), (TEST, False), (LEARN + TEST, True)],
-                         ids=["learn-test", "test-only", "learn-test-coordinator-slice"])
+                         [(LEARN + TEST, True), (TEST, True), (LEARN + TEST, False)],
+                         ids=["learn-test", "test-only", "learn-test-no-coordinator-slice"])
 def test_launched_fleet_continues_a_saved_population(tmp_path: Path, schedule: str,
                                                      coordinator_slice: bool) -> None:
     saved = _saved(tmp_path)

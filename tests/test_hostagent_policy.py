@@ -136,11 +136,9 @@ def test_the_commands_of_a_fleet_whose_coordinator_holds_a_slice_pass(tmp_path: 
     from alecsys_net.deploy.schema import load_fleet
 
     example = Path(__file__).resolve().parents[1] / "deploy" / "examples"
-    text = (example / "paper-monolithic.yaml").read_text().replace(
-        "    workers: 3\n", "    workers: 3\n    coordinator_slice: true\n")
-    (tmp_path / "fleet.yaml").write_text(text)
-    fleet = load_fleet(tmp_path / "fleet.yaml")
+    fleet = load_fleet(example / "paper-monolithic.yaml")
     cs = fleet.classifier_systems["global"]
+    assert cs.coordinator_slice
     commands = _argv(fleet, RUN, {"global": (cs.params, 1)}, 1, tmp_path)
     assert "--hold-slice" in commands["coordinator.global"]
     assert sorted(r for r in commands if r.startswith("worker.")) == ["worker.global.1",

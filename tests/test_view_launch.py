@@ -33,7 +33,8 @@ def test_launch_view_prints_url_and_records(tmp_path: Path) -> None:
     assert [c.name for c in last.cs] == ["global"]
     assert isinstance(last.cs[0].energy, float) and last.cs[0].cover_rounds is not None
     assert last.rules and last.rules[0].startswith("global: ")
-    assert len(last.workers) == 3 and all(w.alive for w in last.workers)
+    # the worker processes: the coordinator holds the third partition (coordinator_slice)
+    assert len(last.workers) == 2 and all(w.alive for w in last.workers)
     assert all(w.compute_ms is not None and w.comm_ms is not None for w in last.workers)
     assert leftover_pids("paper-monolithic") == []
 
@@ -72,6 +73,6 @@ def test_launched_fleet_page_state_has_cs_rules_and_workers(tmp_path: Path) -> N
     assert isinstance(status["cs"][0]["ga_rounds"], int)
     assert status["rules"] and "->" in status["rules"][0]
     rows = [(w["cs"], w["index"], w["alive"]) for w in status["workers"]]
-    assert rows == [("global", i, True) for i in range(3)]
+    assert rows == [("global", i, True) for i in range(2)]  # 2 worker processes
     assert all(isinstance(w["compute_ms"], float) for w in status["workers"])
     assert leftover_pids("paper-monolithic") == []

@@ -1,5 +1,7 @@
-# The paper's monolithic setup (section 4.4, Table 3): one CS-global of 300 rules split over
-# 3 workers (tree fanout 2), the simulated world as a service, on this machine.
+# The paper's monolithic setup (section 4.4, Table 3; section 6: "300 classifiers on a
+# three-transputer configuration"): one CS-global of 300 rules in 3 partitions, the
+# coordinator (the MLprocess) holding one of them and 2 worker processes the others, each
+# answering it directly (star); the simulated world as a service, on this machine.
 run: paper-monolithic
 output: out/deploy/paper-monolithic
 replications: 1
@@ -20,7 +22,8 @@ classifier_systems:
     population: 300
     message_list: 1
     workers: 3
-    topology: tree:2
+    coordinator_slice: true
+    topology: star
     host: local
 schedule:
   - {name: learn, cycles: 15000, learn: [global], rp: global}
