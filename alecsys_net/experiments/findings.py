@@ -22,9 +22,12 @@ Values = Callable[[str], list[float]]
 
 WHY = {
     "paper": ("the paper's ICS keeps the first rule whose move earns more than the +10/-15 "
-              "break-even of 60%, and under the whole-cycle judge random moves earn 65%; the "
-              "GA then empties the hard situations' niches (docs/experiments.md, \"Why the "
-              "paper profile stays at its floors\")"),
+              "break-even of 60%, and under the whole-cycle judge random moves earn 65%; a "
+              "random population seldom holds the one right move of a far side situation, "
+              "the GA that could bring it waits for a steady energy that a population "
+              "bleeding out under punishments seldom shows, and it then empties the hard "
+              "situations' niches (docs/experiments.md, \"Why the paper profile stays at its "
+              "floors\")"),
     "tuned": ("no aid of the tuned profile lifts holistic-switch, and modular shaping loses "
               "hiding points where CS-switch hands over control (docs/experiments.md, "
               "\"Ablations of the tuned profile\" and \"For the next engineer\")"),
