@@ -69,7 +69,7 @@ def register(subparsers: Any) -> None:
     c.add_argument("--checkpoint-root", metavar="DIR", help="the replication's checkpoint "
                    "folder: checkpoint requests name folders relative to it")
     c.add_argument("--hold-slice", action="store_true", help="hold partition 0 of the "
-                   "population here (its workers hold 1..N, `alecsys worker "
+                   "population here (the workers hold the others: `alecsys worker "
                    "--first-partition 1`); checkpoints and --restore include it")
     c.set_defaults(handler=run_coordinator)
 
