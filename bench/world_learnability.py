@@ -9,6 +9,12 @@ Q-learning (alpha 0.2, gamma 0.3, epsilon 0.1, +10/-15) after 1000 learning cycl
 play bits and over all 7 bits (the experiments' `q-learning` peer).  Tuning seeds 1000-1999.
 
     python bench/world_learnability.py [--world '{"kinematics": "arc", "wheel_base": 2.0}']
+
+``--paper-ics`` asks instead whether the paper profile's ICS (Table 1's R&P ML=1 play-cs) can
+learn here (docs/experiments.md, "Why the paper profile stays at its floors"): per far
+situation, how many moves beat the +10/-15 break-even under random moves and on the states a
+following controller visits; how often a random population holds a matcher with a right move;
+and the test P of the ICS seeded with all 128 (situation, move) rules, GA on and off.
 """
 
 from __future__ import annotations
@@ -19,10 +25,17 @@ import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
-from alecsys_net.experiments.agents import TabularQ
+from alecsys_net.experiments.agents import Effector, TabularQ, play_message
+from alecsys_net.ics.cfslice import CFSlice
+from alecsys_net.ics.classifier_system import ClassifierSystem
+from alecsys_net.ics.inprocess import InProcessBackend
+from alecsys_net.ics.params import ICSParams
+from alecsys_net.ics.population import Population, random_population
 from alecsys_net.world.config import WorldConfig
 from alecsys_net.world.controllers import MOVES, scripted
+from alecsys_net.world.encoding import decode_motor, encode_motor
 from alecsys_net.world.sensors import Sensors
 from alecsys_net.world.sim import World
 
@@ -127,11 +140,90 @@ def row(cfg: WorldConfig) -> list[str]:
             + [f"{q3[0]:.3f} ± {q3[1]:.3f}", f"{q7[0]:.3f} ± {q7[1]:.3f}"])
 
 
+FAR = {1: "not seen", 3: "right", 5: "left", 7: "ahead"}
+"""The far play situations (play_state) by the light's region."""
+BREAK_EVEN = 0.6
+"""+10 / -15: a move rewarded more often than this gains strength on average."""
+PLAY_CS = ICSParams(k=6, tag_bits=2, effector_bits=4, life_tax=0.005, message_list=1)
+
+
+def right_moves(cfg: WorldConfig) -> dict[int, set[int]]:
+    """Per far situation, the moves above the break-even on a following controller's states
+    (printing both counts)."""
+    under_random, following = move_rates(cfg, random_moves), move_rates(cfg, scripted)
+    out = {}
+    for state, name in FAR.items():
+        out[state] = {m for m in range(16) if following[state, m] > BREAK_EVEN}
+        print(f"light {name}, far: moves above {BREAK_EVEN} under random moves "
+              f"{int((under_random[state] > BREAK_EVEN).sum())}, following "
+              f"{len(out[state])} (best {following[state].max():.2f})")
+    return out
+
+
+def matchers(pop: Population, state: int) -> NDArray[np.bool_]:
+    """Rules whose both conditions match the play detector message of ``state``."""
+    message = np.uint64(state << 1)
+    return (((message ^ pop.value1) & pop.care1) == 0) & (((message ^ pop.value2) & pop.care2)
+                                                          == 0)
+
+
+def coverage(right: dict[int, set[int]], populations: int = 40) -> None:
+    """How many random populations hold a motor rule with a right move for each situation."""
+    held = dict.fromkeys(right, 0)
+    for seed in range(1000, 1000 + populations):
+        pop = random_population(PLAY_CS, seed, np.arange(PLAY_CS.population, dtype=np.int64))
+        motor = ((pop.action >> np.uint64(PLAY_CS.k - 1)) & np.uint64(1)) == 1
+        for state, moves in right.items():
+            rows = np.flatnonzero(matchers(pop, state) & motor)
+            held[state] += any(MOVES.index(decode_motor(int(pop.action[r]) & 15)) in moves
+                               for r in rows)
+    for state, n in held.items():
+        print(f"light {FAR[state]}, far: a right move among the matchers in {n} of "
+              f"{populations} random populations")
+
+
+def seeded_run(cfg: WorldConfig, params: ICSParams, seed: int) -> float:
+    """Test P after 1000 learning cycles, the first 128 rules replaced by every (situation,
+    move) rule: condition 1 the exact detector message, condition 2 all '#'."""
+    pop = random_population(params, seed, np.arange(params.population, dtype=np.int64))
+    for row, (state, move) in enumerate((s, m) for s in range(8) for m in MOVES):
+        pop.care1[row], pop.value1[row] = np.uint64(2 ** params.k - 1), np.uint64(state << 1)
+        pop.care2[row] = pop.value2[row] = np.uint64(0)
+        pop.action[row] = np.uint64(encode_motor(*move))
+    cs = ClassifierSystem(params, seed, InProcessBackend(params, seed, [CFSlice(params, seed,
+                                                                                  pop)]))
+    world, effector = World(cfg), Effector(seed + 1)
+    sensors, ok = world.reset(seed), 0
+    for t in range(2 * CYCLES):
+        cs.frozen = t >= CYCLES
+        outcome = world.step(*effector(cs.decide((play_message(sensors),)).action))
+        cs.reinforce(10.0 if outcome.play_ok else -15.0)
+        ok += t >= CYCLES and outcome.play_ok
+        sensors = outcome.sensors
+    return ok / CYCLES
+
+
+def paper_ics(cfg: WorldConfig, runs: int = 8) -> None:
+    coverage(right_moves(cfg))
+    for label, params in (("GA on", PLAY_CS), ("GA off", PLAY_CS.replace(ga=False,
+                                                                          mutespec=False))):
+        scores = [seeded_run(cfg, params, 1000 + r) for r in range(runs)]
+        print(f"seeded with every (situation, move) rule, {label}: test P "
+              f"{np.mean(scores):.3f} ± {np.std(scores):.3f} over {runs} runs")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--world", default="{}", help="WorldConfig overrides as JSON")
-    overrides = json.loads(parser.parse_args().world)
+    parser.add_argument("--paper-ics", action="store_true",
+                        help="the paper profile's ICS in this world (top speed 2)")
+    args = parser.parse_args()
+    overrides = json.loads(args.world)
     start = time.perf_counter()
+    if args.paper_ics:
+        paper_ics(WorldConfig(**{**overrides, "predator_mode": "never"}))
+        print(f"{time.perf_counter() - start:.1f} s")
+        return
     print(f"world {overrides or 'default'} (playing task, tuning seeds 1000-1029)")
     print("| top speed | random | best constant | best reactive | scripted | Q 3 bits | Q 7 bits |")
     print("|---|---:|---:|---:|---:|---:|---:|")
