@@ -49,19 +49,16 @@ from alecsys_net.fleet.backend import DistributedBackend
 from alecsys_net.fleet.topology import Topology
 from alecsys_net.ics.cfslice import CFSlice
 from alecsys_net.ics.classifier_system import ClassifierSystem
-from alecsys_net.ics.inprocess import partition_gids
 from alecsys_net.ics.params import ICSParams
-from alecsys_net.ics.population import random_population
 from alecsys_net.net import keys
 from alecsys_net.net.codec import DecodeError, decode, encode
 from alecsys_net.net.keys import FleetKeys, cs_status_key
 from alecsys_net.net.procs import stop_on_signals
 from alecsys_net.net.transport import Receive, Sample
 from alecsys_net.store import folder as ckfolder
-from alecsys_net.store.persist import load_population
 from alecsys_net.telemetry.observe import CoordinatorTelemetry
 from alecsys_net.telemetry.sinks import TelemetryPublisher
-from alecsys_net.workers.local import FLEET_RECEIVE
+from alecsys_net.workers.local import FLEET_RECEIVE, coordinator_partition
 
 
 @dataclass(frozen=True, slots=True)
@@ -201,11 +198,8 @@ def _exit_now(signum: int, frame: FrameType | None) -> None:
 
 def _own_slice(cfg: CoordinatorConfig) -> CFSlice:
     """Partition 0: the checkpoint's ``slice-0`` when restoring, else the seed's rules."""
-    if cfg.restore is not None:
-        return CFSlice(cfg.params, cfg.seed,
-                       load_population(Path(cfg.restore) / ckfolder.slice_name(0)))
-    gids = partition_gids(cfg.params.population, cfg.partitions)[0]
-    return CFSlice(cfg.params, cfg.seed, random_population(cfg.params, cfg.seed, gids))
+    path = None if cfg.restore is None else Path(cfg.restore) / ckfolder.slice_name(0)
+    return coordinator_partition(cfg.params, cfg.seed, cfg.partitions, path)
 
 
 def run_coordinator(cfg: CoordinatorConfig) -> int:

@@ -19,6 +19,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Sequence
+from pathlib import Path
 from types import TracebackType
 from typing import NamedTuple, Self, TextIO
 
@@ -36,7 +37,8 @@ from alecsys_net.net.procs import loopback_endpoint, signal_and_reap
 from alecsys_net.net.transport import Receive, Transport
 from alecsys_net.workers.worker import Worker, WorkerConfig
 
-__all__ = ["WorkerProcesses", "WorkerThreads", "memory_engine", "memory_fleet",
+__all__ = ["WorkerProcesses", "WorkerThreads", "coordinator_partition", "memory_engine",
+           "memory_fleet",
            "memory_fleet_sliced", "run_name", "small_fleet", "worker_argv", "zenoh_engine",
            "zenoh_fleet", "zenoh_fleet_sliced"]
 
@@ -287,15 +289,21 @@ def _split(params: ICSParams, seed: int, workers: int, topology: str, coordinato
     if workers > params.population:
         raise ConfigError(f"{workers} partitions for only {params.population} rules")
     _check_slices(slices, workers, "fleet")
-    if slices is not None:
+    own = coordinator_partition(params, seed, workers, None if slices is None else slices[0])
+    return _Split(Topology.parse(topology, workers - 1), own,
+                  None if slices is None else slices[1:])
+
+
+def coordinator_partition(params: ICSParams, seed: int, partitions: int,
+                          slice_path: str | Path | None = None) -> CFSlice:
+    """Partition 0 of ``partitions``, for a coordinator that holds it: loaded from
+    ``slice_path`` (a checkpointed or saved slice), else the seed's random rules."""
+    if slice_path is not None:
         from alecsys_net.store.persist import load_population
 
-        first = load_population(slices[0])
-        return _Split(Topology.parse(topology, workers - 1), CFSlice(params, seed, first),
-                      slices[1:])
-    gids = partition_gids(params.population, workers)[0]
-    own = CFSlice(params, seed, random_population(params, seed, gids))
-    return _Split(Topology.parse(topology, workers - 1), own, None)
+        return CFSlice(params, seed, load_population(slice_path))
+    gids = partition_gids(params.population, partitions)[0]
+    return CFSlice(params, seed, random_population(params, seed, gids))
 
 
 def zenoh_fleet(params: ICSParams, seed: int, name: str = "cs", workers: int = 1,
