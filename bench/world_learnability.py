@@ -13,13 +13,17 @@ play bits and over all 7 bits (the experiments' `q-learning` peer).  Tuning seed
 ``--paper-ics`` asks instead whether the paper profile's ICS (Table 1's R&P ML=1 play-cs) can
 learn here (docs/experiments.md, "Why the paper profile stays at its floors"): per far
 situation, how many moves beat the +10/-15 break-even under random moves and on the states a
-following controller visits; how often a random population holds a matcher with a right move;
-and the test P of the ICS seeded with all 128 (situation, move) rules, GA on and off.
+following controller visits; how often a random population holds a matcher with a right move,
+and a motor rule with a right move that matches no other far situation; and the test P of the
+ICS seeded with all 128 (situation, move) motor rules, GA on and off.  ``--population-sweep``
+runs Table 1's rp-ml1 and or-ml1 (paper profile, tuning seed 1000, 8 runs) at population sizes
+300 to 4000.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from collections.abc import Callable, Sequence
@@ -28,6 +32,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from alecsys_net.experiments.agents import Effector, TabularQ, play_message
+from alecsys_net.experiments.runner import params_of, run_one
+from alecsys_net.experiments.spec import resolve
 from alecsys_net.ics.cfslice import CFSlice
 from alecsys_net.ics.classifier_system import ClassifierSystem
 from alecsys_net.ics.inprocess import InProcessBackend
@@ -168,28 +174,35 @@ def matchers(pop: Population, state: int) -> NDArray[np.bool_]:
 
 
 def coverage(right: dict[int, set[int]], populations: int = 40) -> None:
-    """How many random populations hold a motor rule with a right move for each situation."""
+    """How many random populations hold a motor rule with a right move for each situation,
+    and one that, besides, matches no other far situation (a general rule's strength mixes
+    the situations it matches, so it cannot hold a move that is right in only one)."""
     held = dict.fromkeys(right, 0)
+    specific = dict.fromkeys(right, 0)
     for seed in range(1000, 1000 + populations):
         pop = random_population(PLAY_CS, seed, np.arange(PLAY_CS.population, dtype=np.int64))
         motor = ((pop.action >> np.uint64(PLAY_CS.k - 1)) & np.uint64(1)) == 1
+        move = np.array([MOVES.index(decode_motor(int(a) & 15)) for a in pop.action])
+        far_matches = {state: matchers(pop, state) for state in FAR}
         for state, moves in right.items():
-            rows = np.flatnonzero(matchers(pop, state) & motor)
-            held[state] += any(MOVES.index(decode_motor(int(pop.action[r]) & 15)) in moves
-                               for r in rows)
-    for state, n in held.items():
-        print(f"light {FAR[state]}, far: a right move among the matchers in {n} of "
-              f"{populations} random populations")
+            good = far_matches[state] & motor & np.isin(move, sorted(moves))
+            others = np.any([m for s, m in far_matches.items() if s != state], axis=0)
+            held[state] += bool(good.any())
+            specific[state] += bool((good & ~others).any())
+    for state in right:
+        print(f"light {FAR[state]}, far: a right move among the matchers in {held[state]} of "
+              f"{populations} random populations, in a rule matching no other far situation "
+              f"in {specific[state]}")
 
 
 def seeded_run(cfg: WorldConfig, params: ICSParams, seed: int) -> float:
     """Test P after 1000 learning cycles, the first 128 rules replaced by every (situation,
-    move) rule: condition 1 the exact detector message, condition 2 all '#'."""
+    move) motor rule: condition 1 the exact detector message, condition 2 all '#'."""
     pop = random_population(params, seed, np.arange(params.population, dtype=np.int64))
     for row, (state, move) in enumerate((s, m) for s in range(8) for m in MOVES):
         pop.care1[row], pop.value1[row] = np.uint64(2 ** params.k - 1), np.uint64(state << 1)
         pop.care2[row] = pop.value2[row] = np.uint64(0)
-        pop.action[row] = np.uint64(encode_motor(*move))
+        pop.action[row] = np.uint64(encode_motor(*move))  # MOTOR_TAG: a motor rule
     cs = ClassifierSystem(params, seed, InProcessBackend(params, seed, [CFSlice(params, seed,
                                                                                   pop)]))
     world, effector = World(cfg), Effector(seed + 1)
@@ -208,8 +221,22 @@ def paper_ics(cfg: WorldConfig, runs: int = 8) -> None:
     for label, params in (("GA on", PLAY_CS), ("GA off", PLAY_CS.replace(ga=False,
                                                                           mutespec=False))):
         scores = [seeded_run(cfg, params, 1000 + r) for r in range(runs)]
-        print(f"seeded with every (situation, move) rule, {label}: test P "
+        print(f"seeded with every (situation, move) motor rule, {label}: test P "
               f"{np.mean(scores):.3f} ± {np.std(scores):.3f} over {runs} runs")
+
+
+def population_sweep(sizes: Sequence[int] = (300, 1000, 2000, 4000), runs: int = 8) -> None:
+    """Table 1's rp-ml1 and or-ml1 under the paper profile at other population sizes (test P
+    over ``runs`` runs of tuning seed 1000): more random rules, more situation-specific ones."""
+    experiment = resolve("table1", "paper")
+    for name in ("rp-ml1", "or-ml1"):
+        config = next(c for c in experiment.configs if c.name == name)
+        for size in sizes:
+            cs = {n: p.replace(population=size) for n, p in params_of(config).items()}
+            sized = dataclasses.replace(config, cs=cs)
+            scores = [run_one(sized, run, 1000).P["global"] for run in range(runs)]
+            print(f"{name}, {size} rules: test P {np.mean(scores):.3f} ± {np.std(scores):.3f} "
+                  f"(runs {' '.join(f'{p:.2f}' for p in scores)})", flush=True)
 
 
 def main() -> None:
@@ -217,9 +244,15 @@ def main() -> None:
     parser.add_argument("--world", default="{}", help="WorldConfig overrides as JSON")
     parser.add_argument("--paper-ics", action="store_true",
                         help="the paper profile's ICS in this world (top speed 2)")
+    parser.add_argument("--population-sweep", action="store_true",
+                        help="Table 1's rp-ml1 and or-ml1 (paper profile) at 300-4000 rules")
     args = parser.parse_args()
     overrides = json.loads(args.world)
     start = time.perf_counter()
+    if args.population_sweep:
+        population_sweep()
+        print(f"{time.perf_counter() - start:.1f} s")
+        return
     if args.paper_ics:
         paper_ics(WorldConfig(**{**overrides, "predator_mode": "never"}))
         print(f"{time.perf_counter() - start:.1f} s")

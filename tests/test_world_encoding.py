@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from alecsys_net.ics.classifier_system import TAG_CAUSED_ACTION
 from alecsys_net.world.encoding import (
     HIDE_WIDTH,
     MONOLITHIC_WIDTH,
@@ -65,3 +66,11 @@ def test_motor_layout_and_range() -> None:
         encode_motor(4, 0)
     with pytest.raises(ValueError):
         decode_motor(64)
+
+
+def test_encoded_motor_message_is_a_motor_action_to_the_engine() -> None:
+    """A rule built with `encode_motor` must move the mouse: the engine reads an action as a
+    motor message by its first tag bit (a probe once seeded rules with tag 01 that never
+    acted)."""
+    assert MOTOR_TAG == TAG_CAUSED_ACTION
+    assert (encode_motor(2, 3) >> (MOTOR_WIDTH - 1)) & 1 == 1

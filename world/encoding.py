@@ -19,8 +19,10 @@ from alecsys_net.world.sensors import Sensors
 
 TAG_BITS = 2
 DETECTOR_TAG = 0b00
-MOTOR_TAG = 0b01
-"""Default tag written on motor messages; `decode_motor` ignores the tag."""
+MOTOR_TAG = 0b10
+"""Default tag written on motor messages: the ICS's "caused an action" tag, whose first bit
+makes a rule's action a motor message (docs/engine.md); 0b01 would be an internal message
+that moves nothing.  `decode_motor` ignores the tag."""
 
 MONOLITHIC_WIDTH = 9
 PLAY_WIDTH = 5

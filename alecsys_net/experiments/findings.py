@@ -21,12 +21,13 @@ Values = Callable[[str], list[float]]
 """Global P of a configuration's runs."""
 
 WHY = {
-    "paper": ("the paper's ICS keeps the first rule whose move earns more than the +10/-15 "
-              "break-even of 60%, and under the whole-cycle judge random moves earn 65%; a "
-              "random population seldom holds the one right move of a far side situation, "
-              "the GA that could bring it waits for a steady energy that a population "
-              "bleeding out under punishments seldom shows, and it then empties the hard "
-              "situations' niches (docs/experiments.md, \"Why the paper profile stays at its "
+    "paper": ("a random population seldom holds a motor rule with the right move of a far "
+              "situation that matches no other far situation (seeded with such rules the same "
+              "ICS learns, 0.87), the GA that could bring them waits for a steady energy that "
+              "a population bleeding out under punishments seldom shows and then empties the "
+              "hard situations' niches, and a general rule keeps the first move that earns "
+              "more than the +10/-15 break-even of 60% (random moves earn 65% under the "
+              "whole-cycle judge) (docs/experiments.md, \"Why the paper profile stays at its "
               "floors\")"),
     "tuned": ("no aid of the tuned profile lifts holistic-switch, and modular shaping loses "
               "hiding points where CS-switch hands over control (docs/experiments.md, "
