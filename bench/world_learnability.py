@@ -234,7 +234,11 @@ def population_sweep(sizes: Sequence[int] = (300, 1000, 2000, 4000), runs: int =
         for size in sizes:
             cs = {n: p.replace(population=size) for n, p in params_of(config).items()}
             sized = dataclasses.replace(config, cs=cs)
-            scores = [run_one(sized, run, 1000).P["global"] for run in range(runs)]
+            scores = []
+            for run in range(runs):
+                p = run_one(sized, run, 1000).P["global"]
+                assert p is not None  # a configuration with a test phase
+                scores.append(p)
             print(f"{name}, {size} rules: test P {np.mean(scores):.3f} ± {np.std(scores):.3f} "
                   f"(runs {' '.join(f'{p:.2f}' for p in scores)})", flush=True)
 

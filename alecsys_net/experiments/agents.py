@@ -22,7 +22,13 @@ from alecsys_net.ics.classifier_system import Decision
 from alecsys_net.ics.learning import AsyncDecider, LearningCS
 from alecsys_net.ics.params import ICSParams
 from alecsys_net.world.controllers import Controller, constant, scripted
-from alecsys_net.world.encoding import decode_motor, encode_hide, encode_monolithic, encode_play
+from alecsys_net.world.encoding import (
+    PLAY_WIDTH,
+    decode_motor,
+    encode_hide,
+    encode_monolithic,
+    encode_play,
+)
 from alecsys_net.world.sensors import Sensors
 
 LIFE_TAX = 0.005
@@ -344,6 +350,12 @@ def play_message(sensors: Sensors) -> int:
     return encode_play(sensors) << 1
 
 
+def play_encoder(params: ICSParams) -> Callable[[Sensors], int]:
+    """The play-cs's detector message: Fig. 11a's 5 bits as they are for k = 5 (CS-play's
+    15-bit rules, footnote 7), padded to k = 6 otherwise."""
+    return encode_play if params.k == PLAY_WIDTH else play_message
+
+
 def build_agent(architecture: str, params: dict[str, ICSParams], seeds: dict[str, int],
                 engine: CSBuilder, q_options: dict[str, float] | None = None,
                 constant_move: int | None = None) -> Agent:
@@ -352,7 +364,7 @@ def build_agent(architecture: str, params: dict[str, ICSParams], seeds: dict[str
     effector = Effector(seeds["effector"])
     if architecture == "play-cs":
         return SingleCS("global", engine.build(params["play-cs"], seeds["global"], "play-cs"),
-                        play_message, effector)
+                        play_encoder(params["play-cs"]), effector)
     if architecture == "monolithic":
         return SingleCS("global", engine.build(params["global"], seeds["global"], "global"),
                         encode_monolithic, effector)
