@@ -45,9 +45,18 @@ SWITCH_LIFE_TAX = 0.001
 (b1/b2 0.25/0.75: a fully specific rule bids 4x a general one instead of 2x) lets the
 exception win over the default (docs/experiments.md)."""
 
+PLAY_CS_POPULATION = 1000
+PLAY_CS_LIFE_TAX = 0.001
+"""Table 1's play-cs (and the speed experiment's), chosen on tuning seeds 1000-1003 (Table 1's
+rp-ml1, 12-20 runs each; docs/experiments.md, "Table 1's play-cs"): 1000 rules (the paper
+gives no size for Table 1 and allots 100-500 rules to each transputer), a life tax under which
+an idle rule outlives the 2000-cycle run (at 0.005 every rule that has not won falls below the
+activity threshold at cycle 600, and the active set shrinks to the rules that won first), and
+the tags read as section 4.5 defines them (`motor_tag=False`: every winner proposes a move)."""
+
 DEFAULT_PARAMS: dict[str, ICSParams] = {
-    "play-cs": ICSParams(k=6, tag_bits=2, effector_bits=4, population=300, life_tax=LIFE_TAX,
-                         cover=False),
+    "play-cs": ICSParams(k=6, tag_bits=2, effector_bits=4, population=PLAY_CS_POPULATION,
+                         life_tax=PLAY_CS_LIFE_TAX, motor_tag=False, cover=False),
     "global": ICSParams(k=9, tag_bits=2, effector_bits=4, population=300, life_tax=LIFE_TAX,
                         cover=False),
     "play": ICSParams(k=5, tag_bits=0, effector_bits=4, population=100, life_tax=LIFE_TAX,
@@ -58,7 +67,8 @@ DEFAULT_PARAMS: dict[str, ICSParams] = {
                         cover=False),
 }
 """The paper profile: the ICS of section 3.1 and docs/design.md (no covering), one parameter set
-for every classifier system; only the message formats (4.5) and population sizes differ."""
+for every classifier system; only the message formats (4.5) and population sizes differ, and
+Table 1's play-cs (its life tax and its reading of the tags, above)."""
 
 TUNED_PARAMS: dict[str, ICSParams] = {
     **{name: p.replace(cover=True) for name, p in DEFAULT_PARAMS.items()},

@@ -167,7 +167,7 @@ class ClassifierSystem:
     # -- EFprocess -------------------------------------------------------------------------
     def _effector(self, winners: Candidates) -> Decision:
         """Apply the best motor message; conflicting motor messages are discarded."""
-        if self.params.tag_bits:
+        if self.params.tag_bits and self.params.motor_tag:
             top_bit = self.params.k - 1
             motor = [(c.action >> top_bit) & 1 == 1 for c in winners]
         else:

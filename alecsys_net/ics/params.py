@@ -29,6 +29,12 @@ class ICSParams:
     effector_bits: int = 4
     """Low bits of an action that the effector reads (the motor command); messages whose
     effector bits differ from the applied one conflict with it."""
+    motor_tag: bool = True
+    """With tag_bits = 2, which winners propose a move.  True: an action is a motor message
+    iff its first tag bit is 1 (half of the random rules are internal-only).  False: every
+    winner's action proposes a move and the tags only say, once it is posted, whether it
+    caused the action (section 4.5's "a message that caused an action and one which did
+    not").  No effect with tag_bits = 0, where every action is a motor proposal."""
     message_list: int = 1
     """L: message-list length and the number of auction winners per cycle."""
     population: int = 300
@@ -80,7 +86,7 @@ class ICSParams:
         for name in ("c_bid", "b1", "b2", "bid_noise", "mutespec_k", "initial_strength"):
             _check_float(name, getattr(self, name), 0.0, math.inf)
         _check_float("active_threshold", self.active_threshold, -math.inf, math.inf)
-        for name in ("ga", "mutespec", "cover", "implicit_bucket_brigade"):
+        for name in ("ga", "mutespec", "cover", "implicit_bucket_brigade", "motor_tag"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
 

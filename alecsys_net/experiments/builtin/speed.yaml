@@ -15,7 +15,7 @@ curve_bin: 10
 defaults:
   architecture: play-cs
   policy: rewards-and-punishments
-  cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, life_tax: 0.005, message_list: 1}}
+  cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, motor_tag: false, population: 1000, life_tax: 0.001, message_list: 1}}
   world: {play_judge: cycle}
   phases:
     - {name: learn, cycles: 1000, learn: [global], rp: play, predator: never}
