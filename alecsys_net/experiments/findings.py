@@ -21,14 +21,17 @@ Values = Callable[[str], list[float]]
 """Global P of a configuration's runs."""
 
 WHY = {
-    "paper": ("a random population seldom holds a motor rule with the right move of a far "
-              "situation that matches no other far situation (seeded with such rules the same "
-              "ICS learns, 0.87), the GA that could bring them waits for a steady energy that "
-              "a population bleeding out under punishments seldom shows and then empties the "
-              "hard situations' niches, and a general rule keeps the first move that earns "
-              "more than the +10/-15 break-even of 60% (random moves earn 65% under the "
-              "whole-cycle judge) (docs/experiments.md, \"Why the paper profile stays at its "
-              "floors\")"),
+    "paper": ("Table 1's and the speed experiment's runs split between about 0.99 and the "
+              "floors: in a failing run one general rule that goes straight on, right every "
+              "time with the light ahead, also holds a side situation where it is right "
+              "56-65% of the time, above the +10/-15 break-even of 60%, so the side "
+              "situation's specific rules never outbid it; Table 3's CSs seldom hold a motor "
+              "rule with the right move of a far situation that matches no other far "
+              "situation (seeded with such rules the play-cs learns, 0.87), and the GA that "
+              "could bring them waits for a steady energy that a population bleeding out "
+              "under punishments seldom shows, then empties the hard situations' niches "
+              "(docs/experiments.md, \"Table 1's play-cs\" and \"Why the paper profile "
+              "stays at its floors\")"),
     "tuned": ("no aid of the tuned profile lifts holistic-switch, and modular shaping loses "
               "hiding points where CS-switch hands over control (docs/experiments.md, "
               "\"Ablations of the tuned profile\" and \"For the next engineer\")"),
