@@ -10,14 +10,15 @@ play bits and over all 7 bits (the experiments' `q-learning` peer).  Tuning seed
 
     python bench/world_learnability.py [--world '{"kinematics": "arc", "wheel_base": 2.0}']
 
-``--paper-ics`` asks instead whether the paper profile's ICS (Table 1's R&P ML=1 play-cs) can
+``--paper-ics`` asks instead whether the paper profile's ICS (Table 1's R&P ML=1 play-cs as
+it was before 2026-12-22: 300 rules, life tax 0.005, the motor-bit reading of the tags) can
 learn here (docs/experiments.md, "Why the paper profile stays at its floors"): per far
 situation, how many moves beat the +10/-15 break-even under random moves and on the states a
 following controller visits; how often a random population holds a matcher with a right move,
 and a motor rule with a right move that matches no other far situation; and the test P of the
 ICS seeded with all 128 (situation, move) motor rules, GA on and off.  ``--population-sweep``
-runs Table 1's rp-ml1 and or-ml1 (paper profile, tuning seed 1000, 8 runs) at population sizes
-300 to 4000.
+runs Table 1's rp-ml1 and or-ml1 with that former play-cs (paper profile, tuning seed 1000, 8
+runs) at population sizes 300 to 4000.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from alecsys_net.experiments.agents import Effector, TabularQ, play_message
-from alecsys_net.experiments.runner import params_of, run_one
+from alecsys_net.experiments.runner import run_one
 from alecsys_net.experiments.spec import resolve
 from alecsys_net.ics.cfslice import CFSlice
 from alecsys_net.ics.classifier_system import ClassifierSystem
@@ -151,6 +152,8 @@ FAR = {1: "not seen", 3: "right", 5: "left", 7: "ahead"}
 BREAK_EVEN = 0.6
 """+10 / -15: a move rewarded more often than this gains strength on average."""
 PLAY_CS = ICSParams(k=6, tag_bits=2, effector_bits=4, life_tax=0.005, message_list=1)
+"""The former play-cs, which the probes of docs/experiments.md describe (today's: 1000 rules,
+life tax 0.001, `motor_tag=False`, experiments.agents.DEFAULT_PARAMS)."""
 
 
 def right_moves(cfg: WorldConfig) -> dict[int, set[int]]:
@@ -226,14 +229,14 @@ def paper_ics(cfg: WorldConfig, runs: int = 8) -> None:
 
 
 def population_sweep(sizes: Sequence[int] = (300, 1000, 2000, 4000), runs: int = 8) -> None:
-    """Table 1's rp-ml1 and or-ml1 under the paper profile at other population sizes (test P
-    over ``runs`` runs of tuning seed 1000): more random rules, more situation-specific ones."""
+    """Table 1's rp-ml1 and or-ml1 under the paper profile with the former play-cs at other
+    population sizes (test P over ``runs`` runs of tuning seed 1000): more random rules, more
+    situation-specific ones."""
     experiment = resolve("table1", "paper")
     for name in ("rp-ml1", "or-ml1"):
         config = next(c for c in experiment.configs if c.name == name)
         for size in sizes:
-            cs = {n: p.replace(population=size) for n, p in params_of(config).items()}
-            sized = dataclasses.replace(config, cs=cs)
+            sized = dataclasses.replace(config, cs={"global": PLAY_CS.replace(population=size)})
             scores = []
             for run in range(runs):
                 p = run_one(sized, run, 1000).P["global"]

@@ -151,6 +151,22 @@ def test_conflicting_motor_messages_are_discarded_and_do_not_pay() -> None:
     assert s[2] == pytest.approx(10.0 - 0.1 * 0.5 * 10.0 + 3.0)
 
 
+@pytest.mark.parametrize(("motor_tag", "applied", "caused"), [
+    (True, 0b1101, [False, True]),   # the internal-tagged winner moves nothing
+    (False, 0b0110, [True, False]),  # every winner proposes a move: the best bid applies
+])
+def test_motor_tag_decides_which_winners_propose_a_move(
+        motor_tag: bool, applied: int, caused: list[bool]) -> None:
+    """With tag_bits = 2, `motor_tag` reads an action's first tag bit as "motor" (True) or
+    lets every winner propose a move, the tags only recording what happened (False, 4.5)."""
+    rules = ["###### ###### -> 010110", "###### ###### -> 101101"]
+    cs = cs_of(rules, [30.0, 10.0], k=6, tag_bits=2, effector_bits=4, message_list=2,
+               motor_tag=motor_tag)
+    d = cs.decide((0,))
+    assert d.action == applied & 0b1111
+    assert d.caused == caused
+
+
 def test_bid_tax_on_bidders_and_life_tax_on_all() -> None:
     rules = ["0000 0000 -> 0001", "1111 1111 -> 0010", "#### #### -> 0011"]
     cs = cs_of(rules, [10.0, 10.0, 10.0], bid_tax=0.1, life_tax=0.01, message_list=1)

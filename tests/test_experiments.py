@@ -11,9 +11,11 @@ import pytest
 from alecsys_net.cli.experiment import scaled
 from alecsys_net.cli.main import main
 from alecsys_net.errors import ConfigError
-from alecsys_net.experiments.agents import DEFAULT_PARAMS, rule_length
+from alecsys_net.experiments.agents import DEFAULT_PARAMS, play_encoder, rule_length
 from alecsys_net.experiments.runner import params_of, run_experiment, run_one, signal_verdict
 from alecsys_net.experiments.spec import parse_experiment, resolve
+from alecsys_net.world.encoding import encode_play
+from alecsys_net.world.sensors import Region, Sensors
 
 
 def test_rule_lengths_are_the_papers() -> None:
@@ -23,6 +25,15 @@ def test_rule_lengths_are_the_papers() -> None:
     assert rule_length(DEFAULT_PARAMS["switch"]) == 6  # CS-switch
     table1 = resolve("table1")
     assert {rule_length(c.cs["global"]) for c in table1.configs if c.cs} == {18}
+
+
+def test_play_cs_detector_message_fits_its_k() -> None:
+    """k = 6 (Table 1) pads Fig. 11a's 5-bit message; k = 5 (CS-play's 15-bit rules) takes it
+    as it is, so its conditions see the light bits where they are."""
+    sensors = Sensors(Region.LEFT, True, Region.NOT_SEEN, True, False)
+    table1 = DEFAULT_PARAMS["play-cs"]
+    assert play_encoder(table1)(sensors) == encode_play(sensors) << 1
+    assert play_encoder(table1.replace(k=5, tag_bits=0))(sensors) == encode_play(sensors)
 
 
 def test_builtin_experiments_parse() -> None:
