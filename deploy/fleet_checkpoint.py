@@ -118,7 +118,7 @@ def _cs_folder_files(seq: int, cs: ClassifierSystem, flushed: CoordinatorState,
     state = SavedState.of(flushed)
     files = {ckfolder.slice_name(i): population_bytes(pop) for i, pop in enumerate(slices)}
     files[ckfolder.COORDINATOR] = document.encode(CSCheckpointDoc(
-        seq, state.cycle, dataclasses.asdict(cs.params), cs.seed, len(slices),
+        seq, state.cycle, cs.params.to_mapping(), cs.seed, len(slices),
         bool(cs.frozen), state))
     return files
 

@@ -358,7 +358,7 @@ def _argv(fleet: Fleet, run: str, started: dict[str, tuple[ICSParams, int]],
                                str(log_dir / "robot-frames.jsonl")]
     for name, cs in fleet.classifier_systems.items():
         params, seed = started[name]
-        pj = json.dumps(dataclasses.asdict(params))
+        pj = json.dumps(params.to_mapping())
         eps = fleet.worker_endpoints(name)
         out[f"coordinator.{name}"] = [
             "coordinator", "--run", run, "--cs", name, "--listen",

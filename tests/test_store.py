@@ -372,6 +372,18 @@ def test_files_of_the_old_writers_still_read(tmp_path: Path) -> None:
     assert (held.seq, held.state.cycle, held.frozen) == (1, 40, False)
 
 
+def test_a_later_parameter_is_kept_only_when_it_is_not_its_default(tmp_path: Path) -> None:
+    """`motor_tag` came after the first checkpoints: at its default a file keeps the old
+    bytes (below); changed, it is written and read back."""
+    from alecsys_net.store.persist import load_checkpoint, save_checkpoint
+
+    cs = load_checkpoint(OLD / "checkpoint.msgpack")
+    assert "motor_tag" not in cs.params.to_mapping()
+    cs.params = cs.params.replace(motor_tag=False)
+    save_checkpoint(tmp_path / "c.msgpack", cs)
+    assert load_checkpoint(tmp_path / "c.msgpack").params.motor_tag is False
+
+
 def test_the_writers_still_write_the_old_bytes(tmp_path: Path) -> None:
     """Same documents, same bytes: the codec's envelope and key order are the old files'."""
     from alecsys_net.store.persist import load_checkpoint, save_checkpoint

@@ -10,7 +10,6 @@ workers, build the `DistributedBackend` on the transport (`zenoh_fleet`, `memory
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import json
 import os
 import secrets
@@ -69,7 +68,7 @@ def worker_argv(keys: FleetKeys, index: int, topology: Topology, params: ICSPara
     lower = [endpoints[j] for j in topology.neighbours[index] if j < index]
     argv = ["worker", "--run", keys.run, "--cs", keys.cs, "--index", str(index), "--workers",
             str(topology.workers), "--topology", topology.spec, "--listen", endpoints[index],
-            "--seed", str(seed), "--params-json", json.dumps(dataclasses.asdict(params))]
+            "--seed", str(seed), "--params-json", json.dumps(params.to_mapping())]
     if lower:
         argv += ["--connect", *lower]
     if low_latency:

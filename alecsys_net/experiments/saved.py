@@ -12,7 +12,7 @@ split where its world restarts equals the uninterrupted run (docs/python-api.md)
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -83,7 +83,7 @@ def save_run(save: SaveTo, config_name: str, run: int, run_seed: int, agent: Age
             raise ConfigError(f"{name}: this classifier system cannot save its population")
         saved = load_checkpoint(path)  # what the file holds, whoever wrote it
         meta = {"format": FORMAT, "cs": name, "config": config_name, "run": run,
-                "run_seed": run_seed, "seed": saved.seed, "params": asdict(saved.params),
+                "run_seed": run_seed, "seed": saved.seed, "params": saved.params.to_mapping(),
                 "population_sha256": saved.population().sha256(), "cycle": saved.state.cycle,
                 "phases_done": done.phases_done, "effector": done.effector, **save.provenance}
         sidecar(path).write_text(json.dumps(meta, indent=1) + "\n")

@@ -99,6 +99,15 @@ class ICSParams:
     def replace(self, **changes: Any) -> ICSParams:
         return dataclasses.replace(self, **changes)
 
+    def to_mapping(self) -> dict[str, Any]:
+        """The fields as a plain mapping, for files and messages (`from_mapping` reads it
+        back); a field added after files were first written is left out at its default."""
+        out = dataclasses.asdict(self)
+        for name in OMITTED_AT_DEFAULT:
+            if out[name] == _DEFAULTS[name]:
+                del out[name]
+        return out
+
     @classmethod
     def from_mapping(cls, values: dict[str, Any], where: str = "params") -> ICSParams:
         """Build from a plain mapping (parsed YAML/JSON), naming unknown keys."""
@@ -112,6 +121,13 @@ class ICSParams:
             return cls(**values)
         except TypeError as err:
             raise ConfigError(f"{where}: {err}") from err
+
+
+OMITTED_AT_DEFAULT = ("motor_tag",)
+"""Fields added after checkpoints and saved populations were first written: `to_mapping`
+leaves them out while at their default, so such a file keeps its bytes and the code before
+the field still reads it."""
+_DEFAULTS = {f.name: f.default for f in dataclasses.fields(ICSParams)}
 
 
 def _check_int(name: str, value: object, low: int, high: int) -> None:

@@ -96,7 +96,7 @@ class CheckpointStore:
         name = f"{_CKPT}{ck.cycle:010d}"
         files = {folder.slice_name(i): population_bytes(pop) for i, pop in enumerate(ck.slices)}
         files[folder.COORDINATOR] = document.encode(CheckpointDoc(
-            ck.cycle, dataclasses.asdict(ck.params), ck.seed, ck.coordinator, ck.task,
+            ck.cycle, ck.params.to_mapping(), ck.seed, ck.coordinator, ck.task,
             ck.record, len(ck.slices)))
         previous = self._pointer()[0] if (self.root / "LATEST").exists() else None
         listing = folder.write_folder(self.root / name, files)

@@ -8,7 +8,6 @@ module checks what types cannot say (sizes, ranges, finite strengths).
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -150,7 +149,7 @@ def write_checkpoint(path: str | Path, params: ICSParams, seed: int,
     """A checkpoint from its parts, e.g. a deployed coordinator's checkpoint folder
     converted."""
     Path(path).write_bytes(document.encode(PopulationFile(
-        params=dataclasses.asdict(params), seed=seed, coordinator=coordinator,
+        params=params.to_mapping(), seed=seed, coordinator=coordinator,
         slices=[PopulationBody.of(pop) for pop in slices],
         population=PopulationBody.of(Population.concat(slices).sorted_by_gid()))))
 
