@@ -8,6 +8,6 @@ defaults:
     - {name: learn, cycles: 1000, learn: [global], rp: play, predator: never}
     - {name: test, cycles: 500, test: true, rp: play, predator: never}
 configs:
-  - {name: rp-ml1, architecture: play-cs, cs: {global: {k: 6, tag_bits: 2, effector_bits: 4, motor_tag: false, population: 1000, life_tax: 0.001, message_list: 1}}}
+  - {name: rp-ml1, architecture: play-cs, cs: {global: {message_list: 1}}}
   - {name: random, architecture: random}
   - {name: q-learning, architecture: q-learning}
