@@ -37,9 +37,8 @@ from alecsys_net.net.transport import Receive, Transport
 from alecsys_net.workers.worker import Worker, WorkerConfig
 
 __all__ = ["WorkerProcesses", "WorkerThreads", "coordinator_partition", "memory_engine",
-           "memory_fleet",
-           "memory_fleet_sliced", "run_name", "small_fleet", "worker_argv", "zenoh_engine",
-           "zenoh_fleet", "zenoh_fleet_sliced"]
+           "memory_fleet", "memory_fleet_sliced", "run_name", "small_fleet", "worker_argv",
+           "zenoh_engine", "zenoh_fleet", "zenoh_fleet_sliced"]
 
 
 FLEET_RECEIVE: Receive = "blocking"
