@@ -31,44 +31,47 @@ from alecsys_net.world.encoding import (
 )
 from alecsys_net.world.sensors import Sensors
 
-LIFE_TAX = 0.005
-"""Without a life tax, GA children that inherit their parents' strength but can never match
-(e.g. a condition asking for an internal-message tag when L = 1) keep that strength for ever,
-are never the weakest and so are never replaced: the population silts up.  A small life tax
-(docs/design.md: "try small values") fixes it: measured on the monolithic architecture, 2 runs of
-Table 3, global P 0.36 (0.0) -> 0.88-0.96 (0.001) -> 0.90-0.98 (0.005) -> 0.88-0.90 (0.02)."""
+LIFE_TAX = 0.001
+"""The paper profile's life tax, every classifier system (docs/design.md: "life tax 0 (try small
+values)").  Without one, GA children that inherit their parents' strength but can never match
+keep that strength for ever, are never the weakest and so are never replaced: the population
+silts up.  At 0.001 an idle rule stays above the activity threshold through a 2000-cycle run;
+at 0.005 every rule that has not won falls below it by cycle 600 and the active set shrinks to
+the rules that won first (Table 1's play-cs; Table 3's CSs: docs/experiments.md, "The paper
+profile's populations and life tax")."""
 
 SWITCH_LIFE_TAX = 0.001
-"""Tuned profile only.  CS-switch hands control to CS-hide only while the predator is heard,
-50 cycles in 200: at 0.005 a rule that hands control to CS-hide loses half its strength in the
-150 cycles between two appearances.  With 0.001 it keeps 86%.  The higher specificity weight
+"""Tuned profile only (now equal to the shared LIFE_TAX; kept apart so that the tuned CS-switch
+does not move with it).  CS-switch hands control to CS-hide only while the predator is heard, 50
+cycles in 200: at 0.005 a rule that hands control to CS-hide loses half its strength in the 150
+cycles between two appearances.  With 0.001 it keeps 86%.  The higher specificity weight
 (b1/b2 0.25/0.75: a fully specific rule bids 4x a general one instead of 2x) lets the
 exception win over the default (docs/experiments.md)."""
 
-PLAY_CS_POPULATION = 1000
-PLAY_CS_LIFE_TAX = 0.001
-"""Table 1's play-cs (and the speed experiment's), chosen on tuning seeds 1000-1003 (Table 1's
-rp-ml1, 12-20 runs each; docs/experiments.md, "Table 1's play-cs"): 1000 rules (the paper
-gives no size for Table 1 and allots 100-500 rules to each transputer), a life tax under which
-an idle rule outlives the 2000-cycle run (at 0.005 every rule that has not won falls below the
-activity threshold at cycle 600, and the active set shrinks to the rules that won first), and
-the tags read as section 4.5 defines them (`motor_tag=False`: every winner proposes a move)."""
+POPULATIONS = {"play-cs": 1000, "global": 1000, "play": 1000, "hide": 1000, "switch": 200}
+"""Rules per classifier system, chosen on tuning seeds (docs/experiments.md): the paper gives
+no size for its simulations and allots "about 100-500 rules" to each processor, several of
+which share one CS under low-level parallelism.  A basic CS of 100 rules or a CS-switch of 40
+loses whole situations to the GA (no rule left that matches them) within a learning phase."""
+
+
+def _paper_params(name: str, k: int, tag_bits: int, effector_bits: int) -> ICSParams:
+    """One parameter set for every classifier system; only the message formats (4.5) and the
+    population sizes differ.  The tags are read as section 4.5 defines them (`motor_tag=False`:
+    every winner proposes a move, the tags record what happened to it)."""
+    return ICSParams(k=k, tag_bits=tag_bits, effector_bits=effector_bits,
+                     population=POPULATIONS[name], life_tax=LIFE_TAX, motor_tag=False,
+                     cover=False)
+
 
 DEFAULT_PARAMS: dict[str, ICSParams] = {
-    "play-cs": ICSParams(k=6, tag_bits=2, effector_bits=4, population=PLAY_CS_POPULATION,
-                         life_tax=PLAY_CS_LIFE_TAX, motor_tag=False, cover=False),
-    "global": ICSParams(k=9, tag_bits=2, effector_bits=4, population=300, life_tax=LIFE_TAX,
-                        cover=False),
-    "play": ICSParams(k=5, tag_bits=0, effector_bits=4, population=100, life_tax=LIFE_TAX,
-                      cover=False),
-    "hide": ICSParams(k=6, tag_bits=0, effector_bits=4, population=100, life_tax=LIFE_TAX,
-                      cover=False),
-    "switch": ICSParams(k=2, tag_bits=0, effector_bits=1, population=40, life_tax=LIFE_TAX,
-                        cover=False),
+    "play-cs": _paper_params("play-cs", k=6, tag_bits=2, effector_bits=4),
+    "global": _paper_params("global", k=9, tag_bits=2, effector_bits=4),
+    "play": _paper_params("play", k=5, tag_bits=0, effector_bits=4),
+    "hide": _paper_params("hide", k=6, tag_bits=0, effector_bits=4),
+    "switch": _paper_params("switch", k=2, tag_bits=0, effector_bits=1),
 }
-"""The paper profile: the ICS of section 3.1 and docs/design.md (no covering), one parameter set
-for every classifier system; only the message formats (4.5) and population sizes differ, and
-Table 1's play-cs (its life tax and its reading of the tags, above)."""
+"""The paper profile: the ICS of section 3.1 and docs/design.md (no covering)."""
 
 TUNED_PARAMS: dict[str, ICSParams] = {
     **{name: p.replace(cover=True) for name, p in DEFAULT_PARAMS.items()},

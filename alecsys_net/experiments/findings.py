@@ -25,13 +25,14 @@ WHY = {
               "floors: in a failing run one general rule that goes straight on, right every "
               "time with the light ahead, also holds a side situation where it is right "
               "56-65% of the time, above the +10/-15 break-even of 60%, so the side "
-              "situation's specific rules never outbid it; Table 3's CSs seldom hold a motor "
-              "rule with the right move of a far situation that matches no other far "
-              "situation (seeded with such rules the play-cs learns, 0.87), and the GA that "
-              "could bring them waits for a steady energy that a population bleeding out "
-              "under punishments seldom shows, then empties the hard situations' niches "
-              "(docs/experiments.md, \"Table 1's play-cs\" and \"Why the paper profile "
-              "stays at its floors\")"),
+              "situation's specific rules never outbid it; in Table 3 CS-switch ends up "
+              "handing control to one basic CS whatever its 2-bit input says: under modular "
+              "shaping nothing ever trains the basic CSs' bits, so the input tells the "
+              "predator's presence only by accident (a traced run chose CS-play in every test "
+              "cycle), and under holistic shaping every CS takes the same reinforcement for "
+              "every move, which does not single out a bit that means \"predator\" (a traced "
+              "run chose CS-hide in every test cycle) (docs/experiments.md, \"Table 1's "
+              "play-cs\" and \"The paper profile's populations and life tax\")"),
     "tuned": ("no aid of the tuned profile lifts holistic-switch, and modular shaping loses "
               "hiding points where CS-switch hands over control (docs/experiments.md, "
               "\"Ablations of the tuned profile\" and \"For the next engineer\")"),
