@@ -6,6 +6,7 @@ the mean global P with its standard deviation and the Mann-Whitney p of each var
 tuned.  Tuning seeds only (base seed 1000 by default): docs/experiments.md keeps the table.
 
     python bench/tuned_ablations.py [--runs 20] [--seed 1000] [--jobs 2] [--tables 1 3]
+                                    [--only WORD ...]
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from pathlib import Path
 from scipy import stats
 
 import alecsys_net.experiments as experiments_package
-from alecsys_net.experiments.agents import DEFAULT_PARAMS, TUNED_PARAMS
+from alecsys_net.experiments.agents import DEFAULT_PARAMS, TUNED_LIFE_TAX, TUNED_PARAMS
 from alecsys_net.experiments.runner import params_of, run_experiment
 from alecsys_net.experiments.spec import Experiment, RunConfig, load_experiment
 
@@ -53,10 +54,22 @@ def paper_hide_training(config: RunConfig) -> RunConfig:
 
 
 def shared_switch_params(config: RunConfig) -> RunConfig:
-    """CS-switch on the parameters every other CS uses (covering kept)."""
+    """CS-switch on the life tax and specificity weights every other tuned CS uses."""
     cs = params_of(config)
     if config.architecture == "switch":
-        cs["switch"] = DEFAULT_PARAMS["switch"].replace(cover=TUNED_PARAMS["switch"].cover)
+        shared = DEFAULT_PARAMS["switch"]
+        cs["switch"] = TUNED_PARAMS["switch"].replace(life_tax=TUNED_LIFE_TAX, b1=shared.b1,
+                                                      b2=shared.b2)
+    return dataclasses.replace(config, cs=cs)
+
+
+def paper_populations(config: RunConfig) -> RunConfig:
+    """Table 3's CSs at the paper profile's populations, life tax and reading of the tags
+    (covering and CS-switch's specificity weights kept)."""
+    cs = {name: p.replace(population=DEFAULT_PARAMS[name].population,
+                          life_tax=DEFAULT_PARAMS[name].life_tax,
+                          motor_tag=DEFAULT_PARAMS[name].motor_tag)
+          for name, p in params_of(config).items()}
     return dataclasses.replace(config, cs=cs)
 
 
@@ -69,6 +82,7 @@ TABLE3_ABLATIONS: dict[str, Ablation] = {
     "without settling (`settle: 0`)": no_settling,
     "CS-hide trained as in the paper (periodic predator, no `signal`)": paper_hide_training,
     "CS-switch on the shared parameters": shared_switch_params,
+    "the paper profile's populations and life tax": paper_populations,
 }
 
 
@@ -95,7 +109,7 @@ def cell(values: list[float], base: list[float] | None) -> str:
 
 
 def table(title: str, experiment: Experiment, ablations: dict[str, Ablation], runs: int,
-          seed: int, jobs: int) -> None:
+          seed: int, jobs: int, only: list[str]) -> None:
     names = [c.name for c in experiment.configs]
     base = measure(experiment, runs, seed, jobs)
     print(f"\n{title}: global P, {runs} runs, base seed {seed} (p: Mann-Whitney against tuned)\n")
@@ -103,6 +117,8 @@ def table(title: str, experiment: Experiment, ablations: dict[str, Ablation], ru
     print("|---|" + "---:|" * len(names))
     print("| tuned | " + " | ".join(cell(base[n], None) for n in names) + " |", flush=True)
     for label, ablate in ablations.items():
+        if only and not any(word in label for word in only):
+            continue
         variant = dataclasses.replace(experiment,
                                       configs=tuple(ablate(c) for c in experiment.configs))
         values = measure(variant, runs, seed, jobs)
@@ -110,12 +126,12 @@ def table(title: str, experiment: Experiment, ablations: dict[str, Ablation], ru
               flush=True)
 
 
-def main(runs: int, seed: int, jobs: int, tables: list[str]) -> None:
+def main(runs: int, seed: int, jobs: int, tables: list[str], only: list[str]) -> None:
     started = time.perf_counter()
     if "1" in tables:
-        table("Table 1", tuned("table1", TABLE1), TABLE1_ABLATIONS, runs, seed, jobs)
+        table("Table 1", tuned("table1", TABLE1), TABLE1_ABLATIONS, runs, seed, jobs, only)
     if "3" in tables:
-        table("Table 3", tuned("table3", TABLE3), TABLE3_ABLATIONS, runs, seed, jobs)
+        table("Table 3", tuned("table3", TABLE3), TABLE3_ABLATIONS, runs, seed, jobs, only)
     print(f"\n{time.perf_counter() - started:.0f} s")
 
 
@@ -125,5 +141,7 @@ if __name__ == "__main__":
     parser.add_argument("--seed", type=int, default=1000)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--tables", nargs="+", choices=("1", "3"), default=["1", "3"])
+    parser.add_argument("--only", nargs="+", default=[], metavar="WORD",
+                        help="run only the ablations whose label contains one of these words")
     args = parser.parse_args()
-    main(args.runs, args.seed, args.jobs, args.tables)
+    main(args.runs, args.seed, args.jobs, args.tables, args.only)

@@ -40,11 +40,16 @@ at 0.005 every rule that has not won falls below it by cycle 600 and the active 
 the rules that won first (Table 1's play-cs; Table 3's CSs: docs/experiments.md, "The paper
 profile's populations and life tax")."""
 
+TUNED_LIFE_TAX = 0.005
+"""The tuned profile's life tax for Table 3's CSs, as its results and ablations were measured
+(docs/experiments.md), with the populations the paper profile had then (300 for CS-global, 100
+for CS-play and CS-hide, 40 for CS-switch).  The tuned profile has not been re-measured with the
+paper profile's later populations and life tax.  Also the robot study's (robot_bridge)."""
+
 SWITCH_LIFE_TAX = 0.001
-"""Tuned profile only (now equal to the shared LIFE_TAX; kept apart so that the tuned CS-switch
-does not move with it).  CS-switch hands control to CS-hide only while the predator is heard, 50
-cycles in 200: at 0.005 a rule that hands control to CS-hide loses half its strength in the 150
-cycles between two appearances.  With 0.001 it keeps 86%.  The higher specificity weight
+"""Tuned profile only.  CS-switch hands control to CS-hide only while the predator is heard,
+50 cycles in 200: at 0.005 a rule that hands control to CS-hide loses half its strength in the
+150 cycles between two appearances.  With 0.001 it keeps 86%.  The higher specificity weight
 (b1/b2 0.25/0.75: a fully specific rule bids 4x a general one instead of 2x) lets the
 exception win over the default (docs/experiments.md)."""
 
@@ -58,10 +63,11 @@ loses whole situations to the GA (no rule left that matches them) within a learn
 def _paper_params(name: str, k: int, tag_bits: int, effector_bits: int) -> ICSParams:
     """One parameter set for every classifier system; only the message formats (4.5) and the
     population sizes differ.  The tags are read as section 4.5 defines them (`motor_tag=False`:
-    every winner proposes a move, the tags record what happened to it)."""
+    every winner proposes a move, the tags record what happened to it); an untagged CS keeps
+    the default, which has no effect there and is left out of its files."""
+    reading = {"motor_tag": False} if tag_bits else {}
     return ICSParams(k=k, tag_bits=tag_bits, effector_bits=effector_bits,
-                     population=POPULATIONS[name], life_tax=LIFE_TAX, motor_tag=False,
-                     cover=False)
+                     population=POPULATIONS[name], life_tax=LIFE_TAX, cover=False, **reading)
 
 
 DEFAULT_PARAMS: dict[str, ICSParams] = {
@@ -74,11 +80,16 @@ DEFAULT_PARAMS: dict[str, ICSParams] = {
 """The paper profile: the ICS of section 3.1 and docs/design.md (no covering)."""
 
 TUNED_PARAMS: dict[str, ICSParams] = {
-    **{name: p.replace(cover=True) for name, p in DEFAULT_PARAMS.items()},
-    "switch": DEFAULT_PARAMS["switch"].replace(cover=True, life_tax=SWITCH_LIFE_TAX,
-                                               b1=0.25, b2=0.75),
+    "play-cs": DEFAULT_PARAMS["play-cs"].replace(cover=True),
+    "global": DEFAULT_PARAMS["global"].replace(population=300, life_tax=TUNED_LIFE_TAX,
+                                               motor_tag=True, cover=True),
+    "play": DEFAULT_PARAMS["play"].replace(population=100, life_tax=TUNED_LIFE_TAX, cover=True),
+    "hide": DEFAULT_PARAMS["hide"].replace(population=100, life_tax=TUNED_LIFE_TAX, cover=True),
+    "switch": DEFAULT_PARAMS["switch"].replace(population=40, life_tax=SWITCH_LIFE_TAX,
+                                               b1=0.25, b2=0.75, cover=True),
 }
-"""The tuned profile: covering everywhere and CS-switch's own taxes and specificity weight."""
+"""The tuned profile: covering everywhere, Table 3's CSs at the sizes and life tax it was
+measured with, and CS-switch's own life tax and specificity weight."""
 
 
 def profile_params(profile: str) -> dict[str, ICSParams]:
