@@ -203,6 +203,11 @@ class SwitchArchitecture:
     def __init__(self, play: LearningCS, hide: LearningCS,
                  switch: LearningCS, effector: Effector) -> None:
         self.members = {"play": _Member(play), "hide": _Member(hide), "switch": _Member(switch)}
+        self.remote: tuple[AsyncDecider, AsyncDecider] | None = (
+            (play, hide) if isinstance(play, AsyncDecider) and isinstance(hide, AsyncDecider)
+            else None)
+        """Remote CS-play and CS-hide, which decide a cycle at once (checked here once: a
+        runtime protocol check costs tens of microseconds, a tenth of an in-process cycle)."""
         self.chosen = "play"
         self.driver = "all"
         self.effector = effector
@@ -213,10 +218,9 @@ class SwitchArchitecture:
             message = encode_play(sensors) if driver == "play" else encode_hide(sensors)
             return self.effector(self.members[driver].decide(message).action)
         play_m, hide_m = self.members["play"], self.members["hide"]
-        if isinstance(play_m.cs, AsyncDecider) and isinstance(hide_m.cs, AsyncDecider):
-            # remote classifier systems: CS-play and CS-hide compute this cycle at once
-            fp = play_m.cs.decide_async((encode_play(sensors),))
-            fh = hide_m.cs.decide_async((encode_hide(sensors),))
+        if self.remote is not None:
+            fp = self.remote[0].decide_async((encode_play(sensors),))
+            fh = self.remote[1].decide_async((encode_hide(sensors),))
             play_m.decision, hide_m.decision = fp.result(), fh.result()
             play, hide = play_m.decision, hide_m.decision
         else:
