@@ -21,7 +21,7 @@ from pathlib import Path
 from scipy import stats
 
 import alecsys_net.experiments as experiments_package
-from alecsys_net.experiments.agents import DEFAULT_PARAMS, TUNED_LIFE_TAX, TUNED_PARAMS
+from alecsys_net.experiments.agents import DEFAULT_PARAMS, TUNED_PARAMS
 from alecsys_net.experiments.runner import params_of, run_experiment
 from alecsys_net.experiments.spec import Experiment, RunConfig, load_experiment
 
@@ -54,22 +54,11 @@ def paper_hide_training(config: RunConfig) -> RunConfig:
 
 
 def shared_switch_params(config: RunConfig) -> RunConfig:
-    """CS-switch on the life tax and specificity weights every other tuned CS uses."""
+    """CS-switch on the specificity weights every other CS uses."""
     cs = params_of(config)
     if config.architecture == "switch":
         shared = DEFAULT_PARAMS["switch"]
-        cs["switch"] = TUNED_PARAMS["switch"].replace(life_tax=TUNED_LIFE_TAX, b1=shared.b1,
-                                                      b2=shared.b2)
-    return dataclasses.replace(config, cs=cs)
-
-
-def paper_populations(config: RunConfig) -> RunConfig:
-    """Table 3's CSs at the paper profile's populations, life tax and reading of the tags
-    (covering and CS-switch's specificity weights kept)."""
-    cs = {name: p.replace(population=DEFAULT_PARAMS[name].population,
-                          life_tax=DEFAULT_PARAMS[name].life_tax,
-                          motor_tag=DEFAULT_PARAMS[name].motor_tag)
-          for name, p in params_of(config).items()}
+        cs["switch"] = TUNED_PARAMS["switch"].replace(b1=shared.b1, b2=shared.b2)
     return dataclasses.replace(config, cs=cs)
 
 
@@ -82,7 +71,6 @@ TABLE3_ABLATIONS: dict[str, Ablation] = {
     "without settling (`settle: 0`)": no_settling,
     "CS-hide trained as in the paper (periodic predator, no `signal`)": paper_hide_training,
     "CS-switch on the shared parameters": shared_switch_params,
-    "the paper profile's populations and life tax": paper_populations,
 }
 
 

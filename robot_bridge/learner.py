@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from alecsys_net.experiments.agents import TUNED_LIFE_TAX
 from alecsys_net.fleet.engine_spec import EngineSpec
 from alecsys_net.ics.params import ICSParams
 from alecsys_net.robot_bridge.protocol import RobotSensors
 
 ROBOT_PARAMS = ICSParams(k=6, tag_bits=2, effector_bits=4, message_list=1, population=300,
-                         life_tax=TUNED_LIFE_TAX, cover=True)
+                         life_tax=0.005, cover=True)
 """The robot study's ICS. Covering and the life tax of 0.005 stay as the published robot results
 were measured (docs/robot.md): the paper profile's ICS (no covering, life tax 0.001,
 alecsys_net/experiments/agents.py) is not yet applied to the robot study."""

@@ -40,19 +40,6 @@ at 0.005 every rule that has not won falls below it by cycle 600 and the active 
 the rules that won first (Table 1's play-cs; Table 3's CSs: docs/experiments.md, "The paper
 profile's populations and life tax")."""
 
-TUNED_LIFE_TAX = 0.005
-"""The tuned profile's life tax for Table 3's CSs, as its results and ablations were measured
-(docs/experiments.md), with the populations the paper profile had then (300 for CS-global, 100
-for CS-play and CS-hide, 40 for CS-switch).  The tuned profile has not been re-measured with the
-paper profile's later populations and life tax.  Also the robot study's (robot_bridge)."""
-
-SWITCH_LIFE_TAX = 0.001
-"""Tuned profile only.  CS-switch hands control to CS-hide only while the predator is heard,
-50 cycles in 200: at 0.005 a rule that hands control to CS-hide loses half its strength in the
-150 cycles between two appearances.  With 0.001 it keeps 86%.  The higher specificity weight
-(b1/b2 0.25/0.75: a fully specific rule bids 4x a general one instead of 2x) lets the
-exception win over the default (docs/experiments.md)."""
-
 POPULATIONS = {"play-cs": 1000, "global": 1000, "play": 1000, "hide": 1000, "switch": 200}
 """Rules per classifier system, chosen on tuning seeds (docs/experiments.md): the paper gives
 no size for its simulations and allots "about 100-500 rules" to each processor, several of
@@ -80,16 +67,12 @@ DEFAULT_PARAMS: dict[str, ICSParams] = {
 """The paper profile: the ICS of section 3.1 and docs/design.md (no covering)."""
 
 TUNED_PARAMS: dict[str, ICSParams] = {
-    "play-cs": DEFAULT_PARAMS["play-cs"].replace(cover=True),
-    "global": DEFAULT_PARAMS["global"].replace(population=300, life_tax=TUNED_LIFE_TAX,
-                                               motor_tag=True, cover=True),
-    "play": DEFAULT_PARAMS["play"].replace(population=100, life_tax=TUNED_LIFE_TAX, cover=True),
-    "hide": DEFAULT_PARAMS["hide"].replace(population=100, life_tax=TUNED_LIFE_TAX, cover=True),
-    "switch": DEFAULT_PARAMS["switch"].replace(population=40, life_tax=SWITCH_LIFE_TAX,
-                                               b1=0.25, b2=0.75, cover=True),
+    **{name: p.replace(cover=True) for name, p in DEFAULT_PARAMS.items()},
+    "switch": DEFAULT_PARAMS["switch"].replace(cover=True, b1=0.25, b2=0.75),
 }
-"""The tuned profile: covering everywhere, Table 3's CSs at the sizes and life tax it was
-measured with, and CS-switch's own life tax and specificity weight."""
+"""The tuned profile: covering everywhere and CS-switch's specificity weight (b1/b2 0.25/0.75:
+a fully specific rule bids 4x a general one instead of 2x, so that the exception "predator
+heard -> CS-hide" outbids the default; docs/experiments.md)."""
 
 
 def profile_params(profile: str) -> dict[str, ICSParams]:
