@@ -33,7 +33,8 @@ WHY = {
               "every move, which does not single out a bit that means \"predator\" (a traced "
               "run chose CS-hide in every test cycle) (docs/experiments.md, \"Table 1's "
               "play-cs\" and \"The paper profile's populations and life tax\")"),
-    "tuned": ("no aid of the tuned profile lifts holistic-switch, and modular shaping loses "
+    "tuned": ("holistic-switch's runs split, 8 of 20 at 0.95-0.99 and the others between "
+              "0.03 and 0.91, so its mean stays below monolithic's; modular shaping loses "
               "hiding points where CS-switch hands over control (docs/experiments.md, "
               "\"Ablations of the tuned profile\" and \"For the next engineer\")"),
 }
