@@ -57,6 +57,10 @@ class StepOutcome:
         return self.scene.cycle
 
 
+_Sensed = tuple[Pose, tuple[float, float], bool, WorldConfig, Sensors]
+"""A sensor reading and the (immutable) objects it was computed from."""
+
+
 class World:
     """The simulated AutoNoMouse world; `reset(seed)` before the first `step`."""
 
@@ -70,6 +74,7 @@ class World:
         self._toggle_at = 0
         self._cycle = 0
         self._ready = False
+        self._last_sensed: _Sensed | None = None
 
     # --- public API -------------------------------------------------------------------------
     def reset(self, seed: int) -> Sensors:
@@ -127,18 +132,27 @@ class World:
                 self._rng.bit_generator.state = rng_state
 
     def sensors(self) -> Sensors:
-        """The seven sensor bits for the current state."""
-        cfg = self.config
-        x, y, heading = self._pose
-        lx, ly = self._light
+        """The seven sensor bits for the current state.  A step senses the state the previous
+        step ended in, so the last reading is kept for as long as the very objects it was
+        computed from (pose, light, predator flag, config) are the world's: every change of
+        state assigns new ones, whichever method makes it."""
+        pose, light, predator, cfg = self._pose, self._light, self._predator, self.config
+        last = self._last_sensed
+        if (last is not None and last[0] is pose and last[1] is light and last[2] is predator
+                and last[3] is cfg):
+            return last[4]
+        x, y, heading = pose
+        lx, ly = light
         cx, cy = cfg.lair_centre
-        return Sensors(
+        sensed = Sensors(
             light_pos=region_of(lx - x, ly - y, heading),
             light_far=math.hypot(lx - x, ly - y) >= cfg.light_close,
             lair_pos=region_of(cx - x, cy - y, heading),
             lair_far=math.hypot(cx - x, cy - y) >= cfg.lair_close,
-            predator=self._predator,
+            predator=predator,
         )
+        self._last_sensed = (pose, light, predator, cfg, sensed)
+        return sensed
 
     def scene(self) -> Scene:
         """Positions for drawing."""
