@@ -69,13 +69,20 @@ def stop_on_signals(stop: threading.Event, grace: float | None = SHUTDOWN_GRACE)
     rest.  Setting an Event inside the handler itself can deadlock: the handler runs in the
     main thread between two bytecodes, possibly while that thread holds the Event's lock
     (in ``stop.wait``, or in a first handler's ``set`` when a second signal arrives; seen
-    in CI as a bench robot that never died with its environment service)."""
+    in CI as a bench robot that never died with its environment service).
+
+    After the first request both signals are ignored: the relay acts on one only, and the
+    interpreter's shutdown puts back the default action (death by the signal) for a signal
+    that still has a Python handler, so a later signal of a burst would kill the process
+    as it exits."""
     read_end, write_end = os.pipe()
     os.set_blocking(write_end, False)
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
         with contextlib.suppress(OSError):  # a full pipe already holds a stop request
             os.write(write_end, bytes([signum]))
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def relay() -> None:
         signum = os.read(read_end, 1)[0]
