@@ -1,8 +1,11 @@
 """Cycles per second and CPU per cycle of the distributed engine over Zenoh on localhost
 (issues 5 and 17), every configuration side by side in one run.
 
-The task of bench/engine_speed.py (k = 9, 2 tag bits, a random 7-bit sensor message each
-cycle, +10 / -15, covering on as in the default profile).  On a machine shared with other jobs
+Two tasks (`--task`): `mux`, the 6-multiplexer of `alecsys mux` with its own parameters
+(k = 6, no tags, life tax 0.005, no covering; the issue's configuration `alecsys mux
+--population 300 --workers 3`), and `cover`, the task of bench/engine_speed.py (k = 9, 2 tag
+bits, a random 7-bit sensor message each cycle, +10 / -15, covering on: most of its cycles
+add a covering round trip, a stress test of the GA path).  On a machine shared with other jobs
 absolute figures drift by 2x from minute to minute, so the configurations are measured in
 interleaved rounds (every configuration once per round, in a fresh fleet) and the table shows
 medians and each configuration's ratio to the first one (today's: tree:3, every partition on a
@@ -22,14 +25,15 @@ without it, as before).
   put to all the roots (`down/roots`), one forward per non-root worker, one up per worker;
   a GA or covering round adds a round trip.
 
-    python bench/distributed_speed.py [--rules 300] [--partitions 3] [--rounds 5]
-        [--seconds 2] [--message-list 1] [--only NAME ...]
-    python bench/distributed_speed.py --scaling [--rules 1000000] [--rounds 3] [--seconds 4]
-        [--config NAME]
+    python bench/distributed_speed.py [--task mux|cover] [--rules 300] [--partitions 3]
+        [--rounds 5] [--seconds 2] [--message-list 1] [--only NAME ...]
+    python bench/distributed_speed.py --scaling [--task cover|mux] [--rules 1000000]
+        [--rounds 3] [--seconds 4] [--config NAME]
 
 `--scaling` measures instead 1 and 2 workers at L = 1 and L = 4 (today's configuration, or
 `--config`), all four interleaved in each round, and prints each pair's 2-vs-1 ratio (issue 17:
->= 1.5x at L = 1, >= 1.8x at L = 4).
+>= 1.5x at L = 1, >= 1.8x at L = 4).  `--task` defaults to `mux` for the configuration table
+and to `cover` for `--scaling` (as measured since issue 17 was filed).
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from alecsys_net.fleet.layout import use_layout
 from alecsys_net.ics import rng
 from alecsys_net.ics.classifier_system import ClassifierSystem
 from alecsys_net.ics.inprocess import in_process_cs
+from alecsys_net.ics.multiplexer import MuxTrainer, mux_params, stimulus
 from alecsys_net.ics.params import ICSParams
 from alecsys_net.net.procs import cpu_seconds
 from alecsys_net.net.transport import Receive
@@ -55,24 +60,59 @@ def target(sensor: int) -> int:
     return (sensor ^ (sensor >> 3)) & 0b1111
 
 
-def drive(cs: ClassifierSystem, seconds: float, start: int = 0, seed: int = 1) -> tuple[int, float]:
+def cover_step(cs: ClassifierSystem, cycle: int, seed: int) -> None:
+    """One cycle of the covering task: a random 7-bit sensor message, +10 / -15."""
+    sensor = rng.base_key(seed, rng.Stream.TASK, cycle) & 0x7F
+    decision = cs.decide((sensor,))
+    cs.reinforce(10.0 if decision.action == target(sensor) else -15.0)
+
+
+_MUX = MuxTrainer(2)
+
+
+def mux_step(cs: ClassifierSystem, cycle: int, seed: int) -> None:
+    """One cycle of `alecsys mux` (6-multiplexer, +10 / -10)."""
+    message = stimulus(seed, cycle, _MUX.address_bits)
+    cs.reinforce(_MUX.reinforcement(message, cs.decide((message,)).action)[0])
+
+
+def cover_params(population: int, message_list: int = 1) -> ICSParams:
+    return ICSParams(k=9, tag_bits=2, effector_bits=4, message_list=message_list,
+                     population=population, cover=True)
+
+
+def mux_task_params(population: int, message_list: int = 1) -> ICSParams:
+    return mux_params(2, population=population, message_list=message_list)
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    describe: str
+    params: Callable[[int, int], ICSParams]
+    step: Callable[[ClassifierSystem, int, int], None]
+
+
+TASKS = {
+    "mux": Task("mux", "the 6-multiplexer of `alecsys mux` (life tax 0.005, no covering)",
+                mux_task_params, mux_step),
+    "cover": Task("cover", "the covering task (k = 9, +10 / -15, covering on)", cover_params,
+                  cover_step),
+}
+
+
+def drive(cs: ClassifierSystem, seconds: float, start: int = 0, seed: int = 1,
+          step: Callable[[ClassifierSystem, int, int], None] = cover_step) -> tuple[int, float]:
     """Run for about ``seconds``; (cycles, elapsed s)."""
     cycles = 0
     started = time.perf_counter()
     deadline = started + seconds
     while True:
         for _ in range(20):
-            sensor = rng.base_key(seed, rng.Stream.TASK, start + cycles) & 0x7F
-            decision = cs.decide((sensor,))
-            cs.reinforce(10.0 if decision.action == target(sensor) else -15.0)
+            step(cs, start + cycles, seed)
             cycles += 1
         if time.perf_counter() >= deadline:
             return cycles, time.perf_counter() - started
-
-
-def bench_params(population: int, message_list: int = 1, cover: bool = True) -> ICSParams:
-    return ICSParams(k=9, tag_bits=2, effector_bits=4, message_list=message_list,
-                     population=population, cover=cover)
 
 
 @dataclass(frozen=True)
@@ -114,15 +154,15 @@ class Sample:
     puts: float
 
 
-def measure(cfg: Config, params: ICSParams, partitions: int, seconds: float,
+def measure(cfg: Config, task: Task, params: ICSParams, partitions: int, seconds: float,
             warmup: float | None = None) -> Sample:
     """One fresh fleet (or in-process system): warm up, then time a window."""
     warmup = min(1.0, seconds / 3) if warmup is None else warmup
     if cfg.inprocess:
         cs = in_process_cs(params, 1, partitions)
-        warm, _ = drive(cs, warmup)
+        warm, _ = drive(cs, warmup, step=task.step)
         cpu = cpu_seconds()
-        cycles, elapsed = drive(cs, seconds, start=warm)
+        cycles, elapsed = drive(cs, seconds, start=warm, step=task.step)
         return Sample(cycles / elapsed, 1e3 * (cpu_seconds() - cpu) / cycles, 0.0)
     use_layout(cfg.layout)
     backend = zenoh_fleet(params, 1, name="bench", workers=partitions, topology=cfg.topology,
@@ -130,11 +170,11 @@ def measure(cfg: Config, params: ICSParams, partitions: int, seconds: float,
                           receive=cfg.receive, low_latency=cfg.low_latency)
     cs = ClassifierSystem(params, 1, backend)
     try:
-        warm, _ = drive(cs, warmup)  # routes, caches, first GA rounds
+        warm, _ = drive(cs, warmup, step=task.step)  # routes, caches, first GA rounds
         pids = _pids(backend)
         backend.timing.reset()
         cpu = cpu_seconds(pids)
-        cycles, elapsed = drive(cs, seconds, start=warm)
+        cycles, elapsed = drive(cs, seconds, start=warm, step=task.step)
         cpu = cpu_seconds(pids) - cpu
         rounds = backend.timing.nominate_rounds
     finally:
@@ -175,13 +215,14 @@ SCALING_HEADER = ("| L | workers | cycles/s | CPU ms/cycle | 2 workers vs 1 (cyc
                   "puts/cycle |\n|---:|---:|---:|---:|---:|---:|")
 
 
-def scaling(rules: int, rounds: int, seconds: float, warmup: float, cfg: Config) -> str:
+def scaling(task: Task, rules: int, rounds: int, seconds: float, warmup: float,
+            cfg: Config) -> str:
     """1 and 2 workers at L = 1 and 4, interleaved; the table with each L's 2-vs-1 ratio."""
     runs = [(m, w) for m in (1, 4) for w in (1, 2)]
     results: dict[tuple[int, int], list[Sample]] = {run: [] for run in runs}
     for r in range(rounds):
         for m, w in runs:
-            s = measure(cfg, bench_params(rules, m), w, seconds, warmup)
+            s = measure(cfg, task, task.params(rules, m), w, seconds, warmup)
             results[(m, w)].append(s)
             print(f"round {r + 1} L={m} workers={w}: {s.cps:,.1f} cycles/s, "
                   f"{s.cpu_ms:.3f} CPU ms/cycle", flush=True)
@@ -196,12 +237,14 @@ def scaling(rules: int, rounds: int, seconds: float, warmup: float, cfg: Config)
         rows.append(f"| {m} | {w} | {cps:,.1f} | {med([s.cpu_ms for s in samples]):.2f} | "
                     f"{ratio} | {med([s.puts for s in samples]):.1f} |")
     return (f"{rules:,} rules, {cfg.name} configuration ({cfg.topology}, receive {cfg.receive}), "
-            f"covering on; medians of {rounds} interleaved rounds of {seconds:g} s after "
+            f"{task.describe}; medians of {rounds} interleaved rounds of {seconds:g} s after "
             f"{warmup:g} s of warm-up\n\n" + "\n".join(rows))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", choices=sorted(TASKS), default=None,
+                        help="mux (default) or cover (default with --scaling)")
     parser.add_argument("--rules", type=int, default=300)
     parser.add_argument("--partitions", type=int, default=3,
                         help="partitions of the population (workers, counting the "
@@ -224,22 +267,24 @@ def main() -> None:
     if args.scaling:
         rules = 10**6 if args.rules == 300 else args.rules
         config = next(c for c in CONFIGS if c.name == args.config)
-        print(scaling(rules, args.rounds, args.seconds,
+        print(scaling(TASKS[args.task or "cover"], rules, args.rounds, args.seconds,
                       3.0 if args.warmup is None else args.warmup, config))
         return
     configs = [c for c in CONFIGS if args.only is None or c.name in args.only]
     if args.partitions < 2:  # a coordinator slice needs a second partition
         configs = [c for c in configs if not c.coordinator_slice]
-    params = bench_params(args.rules, args.message_list)
+    task = TASKS[args.task or "mux"]
+    params = task.params(args.rules, args.message_list)
     results: dict[Config, list[Sample]] = {c: [] for c in configs}
     for r in range(args.rounds):
         for cfg in configs:
-            s = measure(cfg, params, args.partitions, args.seconds)
+            s = measure(cfg, task, params, args.partitions, args.seconds)
             results[cfg].append(s)
             print(f"round {r + 1} {cfg.name}: {s.cps:,.0f} cycles/s, {s.cpu_ms:.3f} CPU ms/cycle",
                   flush=True)
     print(f"\n{args.rules:,} rules, {args.partitions} partitions, L = {args.message_list}, "
-          f"covering on; medians of {args.rounds} interleaved rounds of {args.seconds:g} s\n")
+          f"{task.describe}; medians of {args.rounds} interleaved rounds of "
+          f"{args.seconds:g} s\n")
     print(table(results, args.partitions))
 
 
