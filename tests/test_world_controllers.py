@@ -10,6 +10,7 @@ from alecsys_net.world.controllers import Controller, constant, random_controlle
 from alecsys_net.world.demo import (
     LairCounter,
     best_constant_move,
+    choose_constant_move,
     run_controller,
     run_policy,
     selection_seeds,
@@ -95,6 +96,19 @@ def test_the_best_constant_move_is_a_floor_chosen_on_other_seeds() -> None:
     circle = play_p(constant(0b1011), 2.0, 0)  # (10, 11): an arc, a circle when kept up
     best = play_p(constant(move), 2.0, 0)
     assert max(circle, best) < 0.8 and best < play_p(scripted, 2.0, 0) - 0.2
+
+
+@pytest.mark.parametrize("kind", list(RPKind))
+@pytest.mark.parametrize(("mode", "cycles"), [("never", 60), ("periodic", 150), ("always", 30)])
+def test_the_pruned_choice_is_the_best_constant_move(kind: RPKind, mode: str,
+                                                     cycles: int) -> None:
+    """`choose_constant_move` (prescreen order, moves dropped once they cannot win) picks the
+    move of the full comparison, ties to the lowest index included (short runs tie often)."""
+    config = WorldConfig(predator_mode=mode)
+    for seed in (0, 7):
+        move, scores = best_constant_move(config, kind, selection_seeds(seed), cycles)
+        assert choose_constant_move(config, kind, selection_seeds(seed), cycles) == move
+        assert scores.index(max(scores)) == move
 
 
 def test_constant_controller_ignores_the_sensors() -> None:

@@ -103,14 +103,25 @@ def run_controller(policy: str, cycles: int, seed: int, config: WorldConfig | No
 def constant_score(move: int, config: WorldConfig, kind: RPKind, seeds: Sequence[int],
                    cycles: int = SELECTION_CYCLES) -> float:
     """Share of rewarded moves (RP `kind`) of the constant move over the seeds' worlds."""
-    ok = total = 0
+    ok = _rewarded(move, config, kind, seeds, cycles)
+    return ok / (len(seeds) * cycles)
+
+
+def _rewarded(move: int, config: WorldConfig, kind: RPKind, seeds: Sequence[int],
+              cycles: int, give_up_below: int = -1) -> int:
+    """Rewarded moves of the constant move over the seeds' worlds, or -1 as soon as even
+    rewards for every remaining move would leave it at or below ``give_up_below``."""
+    ok, left = 0, len(seeds) * cycles
+    step = MOVES[move]
     for seed in seeds:
         world = World(config)
         world.reset(seed)
         for _ in range(cycles):
-            ok += is_correct(kind, world.step(*MOVES[move]))
-            total += 1
-    return ok / total
+            ok += is_correct(kind, world.step(*step))
+            left -= 1
+            if ok + left <= give_up_below:
+                return -1
+    return ok
 
 
 def best_constant_move(config: WorldConfig, kind: RPKind, seeds: Sequence[int],
@@ -122,6 +133,29 @@ def best_constant_move(config: WorldConfig, kind: RPKind, seeds: Sequence[int],
         raise ValueError("best_constant_move needs at least one selection seed")
     scores = [constant_score(m, config, kind, seeds, cycles) for m in range(len(MOVES))]
     return int(np.argmax(scores)), scores
+
+
+PRESCREEN_CYCLES = 100
+"""Cycles of the first selection seed on which `choose_constant_move` orders the moves."""
+
+
+def choose_constant_move(config: WorldConfig, kind: RPKind, seeds: Sequence[int],
+                         cycles: int = SELECTION_CYCLES) -> int:
+    """The move of `best_constant_move`, found with less simulation: the moves are tried in
+    the order of a short prescreen, and a move is dropped as soon as it can no longer beat
+    the best so far (a later index must beat it strictly, an earlier one may tie), so the
+    choice is the same one."""
+    if not seeds:
+        raise ValueError("choose_constant_move needs at least one selection seed")
+    screen = [_rewarded(m, config, kind, seeds[:1], min(cycles, PRESCREEN_CYCLES))
+              for m in range(len(MOVES))]
+    best, best_ok = -1, -1
+    for m in sorted(range(len(MOVES)), key=lambda m: (-screen[m], m)):
+        # m < best may tie the best (the lowest index wins a tie); m > best must beat it
+        ok = _rewarded(m, config, kind, seeds, cycles, best_ok - 1 if m < best else best_ok)
+        if ok > best_ok or (ok == best_ok and m < best):
+            best, best_ok = m, ok
+    return best
 
 
 def selection_seeds(seed: int, count: int = 3) -> list[int]:

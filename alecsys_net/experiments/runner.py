@@ -41,7 +41,7 @@ from alecsys_net.fleet.engine_spec import EngineSpec
 from alecsys_net.ics import rng
 from alecsys_net.ics.params import ICSParams
 from alecsys_net.world.config import WorldConfig
-from alecsys_net.world.demo import best_constant_move
+from alecsys_net.world.demo import choose_constant_move
 from alecsys_net.world.reinforcement import PerformanceCounter, Policy, ReinforcementProgram, RPKind
 from alecsys_net.world.sensors import Sensors
 from alecsys_net.world.sim import StepOutcome, World
@@ -264,9 +264,8 @@ def constant_move_for(config: RunConfig, seed: int) -> int | None:
         return None
     index = next(i for i, p in enumerate(config.phases) if p.test)
     seeds = [derive_seed(seed, "constant", i) for i in range(CONSTANT_SELECTION_WORLDS)]
-    move, _ = best_constant_move(_world_config(config, index),
-                                 RPKind(config.phases[index].rp), seeds)
-    return move
+    return choose_constant_move(_world_config(config, index),
+                                RPKind(config.phases[index].rp), seeds)
 
 
 def _world_config(config: RunConfig, index: int) -> WorldConfig:

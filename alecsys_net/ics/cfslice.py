@@ -64,6 +64,12 @@ class CFSlice:
         self._listed = np.zeros(len(population), dtype=bool)
         """Whether a row is in `_pool` or `_joined` (so that none is listed twice)."""
         self._joined: list[np.ndarray] = []
+        self._pool_stale = False
+        """`_low` was recomputed for every row (the life tax) since `_pool` was listed: the
+        pool, its count and `_listed` are listed from `_low` when a nomination needs them, not
+        in every taxed cycle (an O(rules) pass that most cycles never use)."""
+        self._scratch = np.empty(len(population))
+        """A buffer for the fixed-point strengths of every row (no allocation per cycle)."""
         self.n_active = int(np.count_nonzero(population.active))
         """The size of the active set, kept up to date (no O(rules) count per cycle)."""
         self.fixed = self._fixed(population.strength)
@@ -96,6 +102,8 @@ class CFSlice:
         O(rules) (at 10^6 rules a scan of the mask was most of a covering round).  A pool
         grown past `_WEAK_POOL_GROWTH` times its size is rebuilt too, at most every
         `_WEAK_POOL_GROWTH` nominations (a rebuild is O(rules), and it may not shrink it)."""
+        if self._pool_stale:
+            self._list_pool()
         self._nominations += 1
         grown = (self._low_count > _WEAK_POOL_GROWTH * _WEAK_POOL_SIZE
                  and self._nominations >= _WEAK_POOL_GROWTH)
@@ -134,6 +142,7 @@ class CFSlice:
         self._low_count = int(self._pool.size)
         self._listed[:] = self._low
         self._joined.clear()
+        self._pool_stale = False
 
     def stats(self) -> SliceStats:
         return SliceStats(self.energy_fx, self.n_active, len(self.pop))
@@ -142,6 +151,8 @@ class CFSlice:
         """The incrementally kept quantities (active count, weak pool, energy, cached
         matches) that differ from a recomputation over every rule: none, unless a bug."""
         pop, wrong = self.pop, []
+        if self._pool_stale:
+            self._list_pool()
         if self.n_active != int(np.count_nonzero(pop.active)):
             wrong.append("active count")
         listed = np.concatenate([self._pool, *self._joined])
@@ -211,16 +222,17 @@ class CFSlice:
     def _bid_scalar(self, rows: np.ndarray, key: int) -> list[tuple[float, int, float, int]]:
         """The same numbers as `_bid_vector`, in Python floats: cheaper for a few rules."""
         pop = self.pop
-        scale, strength, salt, gids = self.bid_scale, pop.strength, self.salt, pop.gid
-        active = pop.active
         sigma = self.params.bid_noise
         entries = []
-        for r in rows.tolist():
-            bid = scale.item(r) * strength.item(r)
-            eff = bid + sigma * rng.normal_salted_scalar(key, salt.item(r))
-            if not active.item(r):
+        for r, scale, strength, noise, gid, active in zip(
+                rows.tolist(), self.bid_scale[rows].tolist(), pop.strength[rows].tolist(),
+                rng.normal_salted_scalars(key, self.salt[rows].tolist()),
+                pop.gid[rows].tolist(), pop.active[rows].tolist(), strict=True):
+            bid = scale * strength
+            eff = bid + sigma * noise
+            if not active:
                 eff -= STANDBY_PENALTY
-            entries.append((eff, gids.item(r), bid, r))
+            entries.append((eff, gid, bid, r))
         entries.sort(key=_best_first)
         return entries[: self.params.message_list]
 
@@ -308,7 +320,7 @@ class CFSlice:
             if taxed.size:
                 strength[taxed] *= 1.0 - p.bid_tax
             strength *= 1.0 - p.life_tax
-            self._strength_changed(np.arange(len(pop)))  # O(rules), see docs/distributed.md
+            self._all_strengths_changed()  # O(rules), see docs/distributed.md
         elif taxed.size + len(touched) <= _SCALAR_BIDS_UP_TO:
             factor = 1.0 - p.bid_tax
             for row in taxed.tolist():
@@ -320,10 +332,26 @@ class CFSlice:
                 strength[taxed] *= 1.0 - p.bid_tax
                 self._strength_changed(taxed)
 
+    def _all_strengths_changed(self) -> None:
+        """`_strength_changed` for every row (the life tax): whole-array passes, the fixed
+        point computed in a kept buffer, the weak pool listed only when next needed."""
+        pop, buf = self.pop, self._scratch
+        np.multiply(pop.strength, FIXED_POINT_SCALE, out=buf)
+        np.rint(buf, out=buf)
+        self.fixed[...] = buf  # the integers of `_fixed`, cast the same way
+        self.energy_fx = int(self.fixed.sum())
+        np.greater_equal(pop.strength, self.params.active_threshold, out=pop.active)
+        self.n_active = int(np.count_nonzero(pop.active))
+        np.less_equal(pop.strength, self._low_bound, out=self._low)
+        self._pool_stale = True
+
     def _strength_changed(self, rows: np.ndarray) -> None:
         """Update the exact energy and the active set for the (distinct) rows whose strength
         changed."""
         pop = self.pop
+        if rows.size == len(pop):
+            self._all_strengths_changed()
+            return
         if rows.size * 4 > len(pop):
             self.fixed = self._fixed(pop.strength)
             self.energy_fx = int(self.fixed.sum())
@@ -331,23 +359,18 @@ class CFSlice:
             new = self._fixed(pop.strength[rows])
             self.energy_fx += int((new - self.fixed[rows]).sum())
             self.fixed[rows] = new
-        if rows.size == len(pop):  # every rule (the life tax): no gather and scatter
-            np.greater_equal(pop.strength, self.params.active_threshold, out=pop.active)
-            self.n_active = int(np.count_nonzero(pop.active))
-            np.less_equal(pop.strength, self._low_bound, out=self._low)
-            self._list_pool()
-            return
         now = pop.strength[rows] >= self.params.active_threshold
         self.n_active += int(np.count_nonzero(now)) - int(np.count_nonzero(pop.active[rows]))
         pop.active[rows] = now
         low = pop.strength[rows] <= self._low_bound
-        was = self._low[rows]
-        self._low_count += int(np.count_nonzero(low)) - int(np.count_nonzero(was))
-        joined = rows[low & ~was]
-        joined = joined[~self._listed[joined]]
-        if joined.size:
-            self._joined.append(joined)
-            self._listed[joined] = True
+        if not self._pool_stale:  # a stale pool is listed from `_low` alone
+            was = self._low[rows]
+            self._low_count += int(np.count_nonzero(low)) - int(np.count_nonzero(was))
+            joined = rows[low & ~was]
+            joined = joined[~self._listed[joined]]
+            if joined.size:
+                self._joined.append(joined)
+                self._listed[joined] = True
         self._low[rows] = low
 
     def _strength_changed_scalar(self, rows: list[int]) -> None:
@@ -355,6 +378,7 @@ class CFSlice:
         np.rint both round half to even)."""
         strength, fixed, active = self.pop.strength, self.fixed, self.pop.active
         threshold = self.params.active_threshold
+        stale = self._pool_stale
         for row in set(rows):
             value = strength.item(row)
             new = round(value * FIXED_POINT_SCALE)
@@ -364,11 +388,12 @@ class CFSlice:
             self.n_active += int(now) - int(active.item(row))
             active[row] = now
             low = value <= self._low_bound
-            was = self._low.item(row)
-            self._low_count += int(low) - int(was)
-            if low and not was and not self._listed.item(row):
-                self._joined.append(np.array([row], dtype=np.intp))
-                self._listed[row] = True
+            if not stale:
+                was = self._low.item(row)
+                self._low_count += int(low) - int(was)
+                if low and not was and not self._listed.item(row):
+                    self._joined.append(np.array([row], dtype=np.intp))
+                    self._listed[row] = True
             self._low[row] = low
 
     def _welford(self, row: int, payoff: float) -> None:

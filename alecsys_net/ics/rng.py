@@ -109,6 +109,12 @@ def normal_salted_scalar(key: int, salt: int) -> float:
     return normal_table_list()[(((salt ^ key) * _M2_INT) & _MASK64) >> (64 - _NORMAL_TABLE_BITS)]
 
 
+def normal_salted_scalars(key: int, salts: list[int]) -> list[float]:
+    """`normal_salted_scalar` for a few ids at once (the bids of a small trigger set)."""
+    table, shift = normal_table_list(), 64 - _NORMAL_TABLE_BITS
+    return [table[(((salt ^ key) * _M2_INT) & _MASK64) >> shift] for salt in salts]
+
+
 def normal_salted(key: int, salt: NDArray[np.uint64]) -> NDArray[np.float64]:
     """Standard normal per (key, id), from the ids' salts: inverse CDF of the top 16 bits of
     one multiplicative hash, by table look-up.
