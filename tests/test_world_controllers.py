@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from alecsys_net.world.config import WorldConfig
+from alecsys_net.world.config import PredatorMode, WorldConfig
 from alecsys_net.world.controllers import Controller, constant, random_controller, scripted
 from alecsys_net.world.demo import (
     LairCounter,
@@ -100,7 +100,7 @@ def test_the_best_constant_move_is_a_floor_chosen_on_other_seeds() -> None:
 
 @pytest.mark.parametrize("kind", list(RPKind))
 @pytest.mark.parametrize(("mode", "cycles"), [("never", 60), ("periodic", 150), ("always", 30)])
-def test_the_pruned_choice_is_the_best_constant_move(kind: RPKind, mode: str,
+def test_the_pruned_choice_is_the_best_constant_move(kind: RPKind, mode: PredatorMode,
                                                      cycles: int) -> None:
     """`choose_constant_move` (prescreen order, moves dropped once they cannot win) picks the
     move of the full comparison, ties to the lowest index included (short runs tie often)."""
