@@ -337,8 +337,7 @@ class CFSlice:
         point computed in a kept buffer, the weak pool listed only when next needed."""
         pop, buf = self.pop, self._scratch
         np.multiply(pop.strength, FIXED_POINT_SCALE, out=buf)
-        np.rint(buf, out=buf)
-        self.fixed[...] = buf  # the integers of `_fixed`, cast the same way
+        np.rint(buf, out=self.fixed, casting="unsafe")  # `_fixed`'s integers, in one pass
         self.energy_fx = int(self.fixed.sum())
         np.greater_equal(pop.strength, self.params.active_threshold, out=pop.active)
         self.n_active = int(np.count_nonzero(pop.active))
