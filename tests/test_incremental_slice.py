@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from alecsys_net.ics import cfslice, rng
 from alecsys_net.ics.cfslice import CFSlice
 from alecsys_net.ics.classifier_system import ClassifierSystem
-from alecsys_net.ics.exchange import Credit, SliceStats
+from alecsys_net.ics.exchange import Credit, NominateRequest, Nominations, SliceStats
 from alecsys_net.ics.inprocess import InProcessBackend, partition_gids
 from alecsys_net.ics.params import ICSParams
 from alecsys_net.ics.population import random_population
@@ -76,9 +76,9 @@ def test_incremental_slice_equals_eager(seed: int, partitions: int, message_list
         if t % 37 == 0:
             check_invariants(lazy)
     check_invariants(lazy)
-    assert lazy.state == eager.state
     assert lazy.state.cover_rounds + lazy.state.ga_rounds > 0  # children rewrote rows
     assert lazy.population().sha256() == eager.population().sha256()
+    assert lazy.state == eager.state  # after the flush: credit may be pending in one only
 
 
 def test_weak_pool_stays_small_when_many_rules_tie() -> None:
@@ -113,3 +113,67 @@ def test_weak_pool_follows_strength_changes() -> None:
     again = s.weak_pool(3)
     assert s.bookkeeping_mismatches() == []
     assert sorted(again.tolist()) == sorted(set(pool.tolist()) - set(leaving) | set(joining))
+
+
+class AlwaysAsk(CFSlice):
+    """Covering as before: never sends its weakest rule up, so every covering round asks."""
+
+    def weakest_after_taxes(self) -> None:
+        return None
+
+
+def counting_nominations(cs: ClassifierSystem) -> list[int]:
+    """A counter of the nomination round trips `cs` makes from now on."""
+    count = [0]
+    backend = cs.backend
+    nominate = backend.nominate
+
+    def counted(request: NominateRequest) -> Nominations:
+        count[0] += 1
+        return nominate(request)
+
+    backend.nominate = counted  # type: ignore[method-assign]
+    return count
+
+
+@settings(max_examples=10, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**31), partitions=st.integers(1, 3),
+       life_tax=st.sampled_from([0.0, 0.004]), bid_tax=st.sampled_from([0.0, 0.01]),
+       cycles=st.integers(50, 400))
+def test_covering_without_its_round_trip_is_exact(seed: int, partitions: int, life_tax: float,
+                                                  bid_tax: float, cycles: int,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """Partitions that matched nothing send their weakest rule after the cycle's taxes, and
+    the coordinator covers without a nomination round when all did: the same decisions,
+    states and population as when every covering round asks (a small weak pool, so the
+    pool's bound is often reached by a rounding tie and the partitions must say so)."""
+    monkeypatch.setattr(cfslice, "_WEAK_POOL_SIZE", 0)
+    fast, asking, _ = covering_pair(seed, partitions, life_tax, bid_tax, cycles)
+    assert fast.population().sha256() == asking.population().sha256()
+    assert fast.state == asking.state
+    check_invariants(fast)
+
+
+@pytest.mark.parametrize("life_tax", [0.0, 0.004])
+def test_covering_rounds_skip_their_round_trip(life_tax: float) -> None:
+    fast, _, saved = covering_pair(1, 2, life_tax, 0.01, 300)
+    assert fast.state.cover_rounds > 30 and saved > fast.state.cover_rounds // 3
+
+
+def covering_pair(seed: int, partitions: int, life_tax: float, bid_tax: float,
+                  cycles: int) -> tuple[ClassifierSystem, ClassifierSystem, int]:
+    """The same run with and without covering's shortcut, checked cycle by cycle, and the
+    nomination round trips the shortcut saved."""
+    params = ICSParams(k=7, tag_bits=2, effector_bits=3, population=150, cover=True,
+                       steady_window=4, life_tax=life_tax, bid_tax=bid_tax)
+    fast, asking = (system(params, seed, partitions, kind) for kind in (CFSlice, AlwaysAsk))
+    counts = counting_nominations(fast), counting_nominations(asking)
+    for t in range(cycles):
+        sensor = rng.base_key(seed, rng.Stream.TASK, t) & 0x7F  # many messages nothing matches
+        reward = 10.0 if (sensor ^ t) & 1 else -5.0
+        assert fast.decide((sensor,)) == asking.decide((sensor,))
+        assert fast.slice_stats == asking.slice_stats
+        fast.reinforce(reward)
+        asking.reinforce(reward)
+    return fast, asking, counts[1][0] - counts[0][0]

@@ -22,6 +22,7 @@ from alecsys_net.ics.exchange import (
     CycleDown,
     CycleUp,
     SliceStats,
+    Weakest,
 )
 from alecsys_net.ics.notation import Rule
 from alecsys_net.net.codec import DecodeError, decode, encode
@@ -48,7 +49,8 @@ CYCLES = st.builds(CycleMsg, I64, st.builds(CycleDown, I64, st.lists(U64, max_si
                                             credits(), st.lists(CHILDREN, max_size=3).map(tuple)))
 CANDIDATES = st.builds(Candidate, F64, I64, F64, I64, U64)
 UPS = st.builds(UpMsg, I64, st.builds(CycleUp, I64, st.lists(CANDIDATES, max_size=4),
-                                      st.builds(SliceStats, I64, I64, I64)),
+                                      st.builds(SliceStats, I64, I64, I64),
+                                      st.none() | st.builds(Weakest, F64, I64)),
                 I64, st.lists(st.tuples(I64, I64), max_size=4), I64)
 
 
@@ -146,19 +148,20 @@ SECOND = len(CYCLE) - layout.CHILD.itemsize + 2 * 8 + 2 * 40 + 8  # its flag "se
 
 @pytest.mark.parametrize("data, types, message", [
     (CYCLE[:3], DOWN_TYPES, r"fixed layout: payload of 3 bytes is shorter than its 4-byte"),
-    (CYCLE[:-1], DOWN_TYPES, r"^CycleMsg \(fixed layout v1\): payload has \d+ bytes, its "
+    (CYCLE[:-1], DOWN_TYPES, r"^CycleMsg \(fixed layout v2\): payload has \d+ bytes, its "
                              r"header needs \d+$"),
     (CYCLE + b"\0", DOWN_TYPES, r"payload has \d+ bytes, its header needs"),
     (CYCLE[:20], DOWN_TYPES, r"payload has 20 bytes, its header needs 40"),
-    (UP[:-3], UP_TYPES, r"^UpMsg \(fixed layout v1\): payload has"),
+    (UP[:-3], UP_TYPES, r"^UpMsg \(fixed layout v2\): payload has"),
     (_poke(CYCLE, 2, LAYOUT_VERSION + 1), DOWN_TYPES,
-     r"layout version mismatch: got 2, expected 1"),
+     r"layout version mismatch: got 3, expected 2"),
     (_poke(CYCLE, 1, 9), DOWN_TYPES, r"unknown message kind 9"),
     (UP, DOWN_TYPES, r"expected CycleMsg or .*, got UpMsg \(fixed layout\)"),
     (CYCLE, UP_TYPES, r"expected UpMsg or .*, got CycleMsg \(fixed layout\)"),
     (_poke(CYCLE, 3, 0x81), DOWN_TYPES, r"unknown flags 0x81"),
     (_poke(CYCLE, 3, 0), DOWN_TYPES, r"credit fields set without the credit flag"),
     (_poke(UP, 3, 4), UP_TYPES, r"unknown flags 0x04"),
+    (_poke(UP, 3, 1), UP_TYPES, r"payload has \d+ bytes, its header needs"),  # no weakest
     (_poke(CYCLE, WINNER, 2), DOWN_TYPES, r"credit.winner holds bytes other than 0 and 1"),
     (_poke(CYCLE, SECOND, 7), DOWN_TYPES,
      r"children.second holds bytes other than 0 and 1"),

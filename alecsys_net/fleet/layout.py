@@ -12,7 +12,7 @@ msgpack), then the message kind and the layout's version byte.  On receipt every
 checked before it is used: magic, kind (against the kinds the reader accepts), version,
 flags, that the payload holds exactly the bytes the header's counts need, and that bool bytes
 are 0 or 1.  A failure is a `DecodeError` with one line naming the message and what is wrong
-(``CycleMsg (fixed layout v1): payload has 50 bytes, its header needs 58``), never another
+(``CycleMsg (fixed layout v2): payload has 50 bytes, its header needs 58``), never another
 exception.
 
 Values the layout cannot hold (an int beyond 64 bits) make the encoder fall back to the codec
@@ -26,11 +26,15 @@ messages went.
                                               credit entries, children
                        messages u64[m], credit gid i64[c], delta f64[c], winner u8[c],
                        children CHILD[n] (a numpy record each)
-    kind 2, UpMsg:     header  <BBBB qqqqqqq II  magic kind version flags(0)
+    kind 2, UpMsg:     header  <BBBB qqqqqqq II  magic kind version flags(bit 0: weakest)
                                               seq cycle energy_fx active size
                                               compute_ns_max bad_payloads, counts of
                                               candidates and compute_ns_each pairs
-                       candidates (f64 i64 f64 i64 u64)[n], compute_ns_each i64[e, 2]
+                       candidates (f64 i64 f64 i64 u64)[n], compute_ns_each i64[e, 2],
+                       with the flag: weakest (f64 i64)
+
+Version 2 added the UpMsg's weakest rule (`CycleUp.weakest`, a covering round without its
+round trip).
 """
 
 from __future__ import annotations
@@ -49,6 +53,7 @@ from alecsys_net.ics.exchange import (
     CycleDown,
     CycleUp,
     SliceStats,
+    Weakest,
 )
 from alecsys_net.ics.notation import Rule
 from alecsys_net.net.codec import DEFAULT_MAX_SIZE, DecodeError, decode, encode
@@ -64,10 +69,13 @@ FIXED = os.environ.get(LAYOUT_ENV, "fixed") != "codec"
 
 MAGIC = 0xC1
 """First byte of a fixed-layout payload: a byte msgpack never uses."""
-LAYOUT_VERSION = 1
+LAYOUT_VERSION = 2
 """Version of the layouts below; bump it when either changes."""
 _KIND_CYCLE, _KIND_UP = 1, 2
 _FLAG_CREDIT = 1
+_FLAG_WEAKEST = 1
+_WEAKEST = "dq"
+"""The UpMsg's weakest rule: strength, gid."""
 
 _HEAD = struct.Struct("<BBBB")
 _CYCLE = struct.Struct("<BBBBqqqIII")
@@ -140,10 +148,14 @@ def _encode_up(msg: UpMsg) -> bytes:
     up = msg.up
     n_cand, n_each = len(up.candidates), len(msg.compute_ns_each)
     values = [x for c in up.candidates for x in c] + [x for e in msg.compute_ns_each for x in e]
-    return _UP.pack(MAGIC, _KIND_UP, LAYOUT_VERSION, 0, msg.seq, up.cycle,
+    flags, trailer = 0, ""
+    if up.weakest is not None:
+        flags, trailer = _FLAG_WEAKEST, _WEAKEST
+        values += [up.weakest.strength, up.weakest.gid]
+    return _UP.pack(MAGIC, _KIND_UP, LAYOUT_VERSION, flags, msg.seq, up.cycle,
                     up.stats.energy_fx, up.stats.active, up.stats.size, msg.compute_ns_max,
                     msg.bad_payloads, n_cand, n_each) \
-        + struct.pack(f"<{_CANDIDATE * n_cand}{2 * n_each}q", *values)
+        + struct.pack(f"<{_CANDIDATE * n_cand}{2 * n_each}q{trailer}", *values)
 
 
 # --- decode ---------------------------------------------------------------------------------
@@ -234,13 +246,15 @@ def _decode_up(raw: bytes) -> UpMsg:
         _check_size(raw, _UP.size)
     (_, _, _, flags, seq, cycle, energy_fx, active, size, worst, bad, n_cand,
      n_each) = _UP.unpack_from(raw)
-    if flags:
+    if flags & ~_FLAG_WEAKEST:
         raise _Bad(f"unknown flags 0x{flags:02x}")
+    trailer = _WEAKEST if flags & _FLAG_WEAKEST else ""
     at = _UP.size
-    _check_size(raw, at + _CANDIDATE_SIZE * n_cand + 16 * n_each)
-    values = struct.unpack_from(f"<{_CANDIDATE * n_cand}{2 * n_each}q", raw, at)
-    split = 5 * n_cand
+    _check_size(raw, at + _CANDIDATE_SIZE * n_cand + 16 * n_each + 8 * len(trailer))
+    values = struct.unpack_from(f"<{_CANDIDATE * n_cand}{2 * n_each}q{trailer}", raw, at)
+    weakest = Weakest(*values[-2:]) if trailer else None
+    split, end = 5 * n_cand, len(values) - len(trailer)
     candidates = [Candidate(*values[i:i + 5]) for i in range(0, split, 5)]
-    each = [(values[i], values[i + 1]) for i in range(split, len(values), 2)]
-    return UpMsg(seq, CycleUp(cycle, candidates, SliceStats(energy_fx, active, size)),
+    each = [(values[i], values[i + 1]) for i in range(split, end, 2)]
+    return UpMsg(seq, CycleUp(cycle, candidates, SliceStats(energy_fx, active, size), weakest),
                  worst, each, bad)

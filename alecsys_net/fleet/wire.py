@@ -25,9 +25,10 @@ from alecsys_net.ics.exchange import Credit, CycleDown, CycleUp, NominateRequest
 from alecsys_net.ics.population import Population
 from alecsys_net.net.codec import BoolArray, Float64Array, Int64Array, UInt64Array, message
 
-WIRE_VERSION = 3
+WIRE_VERSION = 4
 """Schema version of every message below; bump it when any of them changes (3: the exchange
-NamedTuples travel as fixed arrays inside the messages, no wire twins)."""
+NamedTuples travel as fixed arrays inside the messages, no wire twins; 4: CycleUp carries
+the weakest rule)."""
 
 
 # --- down: coordinator -> root -> ... -> leaves --------------------------------------------

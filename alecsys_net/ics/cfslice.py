@@ -22,8 +22,9 @@ from alecsys_net.ics.exchange import (
     NominateRequest,
     Nominations,
     SliceStats,
+    Weakest,
 )
-from alecsys_net.ics.genetic import make_child, mutation_draws, nominate
+from alecsys_net.ics.genetic import make_child, mutation_draws, nominate, smallest_first
 from alecsys_net.ics.params import ICSParams
 from alecsys_net.ics.population import FIXED_POINT_SCALE, Population
 
@@ -87,7 +88,31 @@ class CFSlice:
         if not down.messages:  # a flush: apply pending credit and children, match nothing
             self.triggered = np.zeros(0, dtype=np.intp)
             return CycleUp(down.cycle, [], stats)
-        return CycleUp(down.cycle, self.match(down.messages, down.cycle), stats)
+        candidates = self.match(down.messages, down.cycle)
+        if candidates or not self.params.cover:
+            return CycleUp(down.cycle, candidates, stats)
+        return CycleUp(down.cycle, candidates, stats, self.weakest_after_taxes())
+
+    def weakest_after_taxes(self) -> Weakest | None:
+        """This slice's weakest rule once the cycle's credit is applied, given that the credit
+        holds no payment (nothing matched here, so no rule here bid or pays the bid tax):
+        every strength times (1 - life tax), which keeps their order.  None when a rule
+        outside the weak pool could tie with it after the rounding of that product (then
+        the coordinator asks in a nomination round, as before)."""
+        pop = self.pop
+        if not len(pop):
+            return None
+        pool = self.weak_pool(1)
+        strength = pop.strength[pool]
+        factor = 1.0 - self.params.life_tax
+        if self.params.life_tax:
+            strength = strength * factor  # the very products `apply_credit` will make
+        best = int(smallest_first(strength, pop.gid[pool], 1)[0])
+        value = float(strength[best])
+        # a row outside the pool is above the bound, so its product is >= the bound's
+        if self.params.life_tax and not value < self._low_bound * factor:
+            return None
+        return Weakest(value, int(pop.gid[pool[best]]))
 
     def handle_nominate(self, request: NominateRequest) -> Nominations:
         if request.credit is not None:

@@ -28,6 +28,7 @@ from alecsys_net.ics.exchange import (
     NominateRequest,
     Nominations,
     SliceStats,
+    Weakest,
     is_standby,
 )
 from alecsys_net.ics.genetic import cover_rule, plan_children
@@ -114,6 +115,9 @@ class ClassifierSystem:
         self._previous_winners: list[int] = []
         self._detector: tuple[int, ...] = ()
         self._decision: Decision | None = None
+        self._weakest: Weakest | None = None
+        """The partitions' merged `CycleUp.weakest` of this cycle (covering without a round
+        trip)."""
         tag_shift = params.k - params.tag_bits
         self._tag_mask = ((1 << params.tag_bits) - 1) << tag_shift
         self._tag_shift = tag_shift
@@ -132,6 +136,7 @@ class ClassifierSystem:
         down = CycleDown(st.cycle, messages, st.pending_credit, st.pending_children)
         st.pending_credit, st.pending_children = None, ()
         up = self.backend.cycle(down)
+        self._weakest = up.weakest
         self._observe(up.stats)
         self._decision = self._effector(up.candidates)
         self._detector = tuple(int(m) for m in detector_messages)
@@ -150,7 +155,9 @@ class ClassifierSystem:
             ga_due = self.discovery and self._ga_due()
             cover = (self.discovery and self.params.cover and decision.action is None
                      and bool(self._detector))
-            if ga_due or cover:
+            if cover and not ga_due and self._weakest is not None and not credit.gid:
+                self._cover(credit, self._weakest)
+            elif ga_due or cover:
                 self._ga_round(credit, ga_due, self._detector[0] if cover else None)
             else:
                 st.pending_credit = credit
@@ -245,11 +252,8 @@ class ClassifierSystem:
         if cover_message is not None:
             taken = {c.position_gid for c in children}
             position = next(int(g) for g in nominations.weak_gid if int(g) not in taken)
-            gid = st.next_gid + len(children)
-            rule = cover_rule(cover_message, p, self.seed, st.cycle, gid)
-            children.append(ChildSpec(position, gid, rule, rule, 0, False, False,
-                                      p.initial_strength, -1, 0))
-            st.cover_rounds += 1
+            children.append(self._cover_child(cover_message, position,
+                                              st.next_gid + len(children)))
         st.next_gid += len(children)
         st.pending_children = tuple(children)
         if ga:
@@ -257,6 +261,24 @@ class ClassifierSystem:
             st.mutespec_rounds += any(c.mutespec_position >= 0 for c in children)
             st.last_ga_cycle = st.cycle
             self.detector.restart()
+
+    def _cover(self, credit: Credit, weakest: Weakest) -> None:
+        """A covering round without its round trip: every partition matched nothing and sent
+        its weakest rule after this cycle's taxes, which is what the nomination would have
+        found; the credit goes with the next broadcast, before the child, as it would have
+        been applied in the nomination round."""
+        st = self.state
+        st.pending_credit = credit
+        st.pending_children = (self._cover_child(self._detector[0], weakest.gid,
+                                                 st.next_gid),)
+        st.next_gid += 1
+
+    def _cover_child(self, message: int, position: int, gid: int) -> ChildSpec:
+        """Covering: a rule matching ``message`` replaces the rule at ``position``."""
+        p, st = self.params, self.state
+        rule = cover_rule(message, p, self.seed, st.cycle, gid)
+        st.cover_rounds += 1
+        return ChildSpec(position, gid, rule, rule, 0, False, False, p.initial_strength, -1, 0)
 
     # -- views -----------------------------------------------------------------------------
     @property

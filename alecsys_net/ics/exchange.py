@@ -67,6 +67,14 @@ def merge_stats(parts: list[SliceStats]) -> SliceStats:
                       sum(p.size for p in parts))
 
 
+class Weakest(NamedTuple):
+    """A rule's strength and gid: the replacement position a covering round takes (the
+    weakest rule, ties to the lowest gid)."""
+
+    strength: float
+    gid: int
+
+
 class CycleUp(NamedTuple):
     """A partition's (or subtree's) answer to one cycle's broadcast."""
 
@@ -74,12 +82,25 @@ class CycleUp(NamedTuple):
     candidates: Candidates
     stats: SliceStats
     """Statistics after applying the credit and GA operations carried by the broadcast."""
+    weakest: Weakest | None = None
+    """With covering on, from a partition that matched nothing: its weakest rule as it will
+    be once this cycle's credit is applied (no rule wins when nothing matched anywhere, so
+    that credit holds only the taxes); None when the partition matched something or cannot
+    tell exactly.  When every partition sent one, a covering round needs no round trip."""
+
+
+def merge_weakest(parts: list[Weakest | None]) -> Weakest | None:
+    """The weakest of all, or None if any part has none (an associative, commutative min)."""
+    if any(p is None for p in parts):
+        return None
+    return min((p for p in parts if p is not None), key=lambda w: (w.strength, w.gid))
 
 
 def merge_ups(parts: list[CycleUp], limit: int) -> CycleUp:
     """Merge subtrees' answers: what an interior worker does before forwarding up."""
     return CycleUp(parts[0].cycle, merge_candidates([p.candidates for p in parts], limit),
-                   merge_stats([p.stats for p in parts]))
+                   merge_stats([p.stats for p in parts]),
+                   merge_weakest([p.weakest for p in parts]))
 
 
 class Credit(NamedTuple):
