@@ -6,14 +6,19 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from alecsys_net.ics import rng
 from alecsys_net.ics.cfslice import CFSlice
 from alecsys_net.ics.classifier_system import ClassifierSystem
 from alecsys_net.ics.exchange import ChildSpec, Credit, Nominations
 from alecsys_net.ics.genetic import (
     _mutespec,
+    _pairs,
     crossover,
     make_child,
+    make_children,
     merge_nominations,
     mutation_draws,
     nominate,
@@ -21,7 +26,7 @@ from alecsys_net.ics.genetic import (
     selection_keys,
 )
 from alecsys_net.ics.inprocess import InProcessBackend, in_process_cs
-from alecsys_net.ics.notation import parse_rule, rule_to_str
+from alecsys_net.ics.notation import Rule, parse_rule, rule_to_str
 from alecsys_net.ics.params import ICSParams
 from alecsys_net.ics.population import FIXED_POINT_SCALE, Population
 from alecsys_net.ics.steady_state import SteadyStateDetector
@@ -226,6 +231,53 @@ def test_mutation_and_children_are_keyed_by_child_gid() -> None:
     flips = sum(x != y for x, y in zip(rule_symbols(child, 4), rule_symbols(unmutated, 4),
                                        strict=True))
     assert 2 <= flips <= 10
+
+
+@st.composite
+def child_batches(draw: st.DrawFn) -> tuple[ICSParams, list[ChildSpec], np.ndarray]:
+    """Children of every kind for one k: crossover or not, mutating or not, mutespec, and
+    parents with bits beyond k or values outside their cares (the layout lets any u64 in)."""
+    k = draw(st.integers(2, 64))
+    masks = st.integers(0, 2**64 - 1) | st.integers(0, 2**k - 1)
+    rules = st.builds(Rule, masks, masks, masks, masks, masks)
+    n = draw(st.integers(1, 12))
+    specs = []
+    for i in range(n):
+        mutespec = draw(st.integers(-1, 2 * k - 1)) if draw(st.booleans()) else -1
+        specs.append(ChildSpec(i, 100 + i, draw(rules), draw(rules), draw(st.integers(0, 3 * k)),
+                               draw(st.booleans()), draw(st.booleans()), 1.0, mutespec,
+                               draw(st.integers(0, 1))))
+    p_mutation = draw(st.sampled_from([0.0, 0.02, 0.3, 1.0]))
+    params = ICSParams(k=k, tag_bits=0, effector_bits=min(k, 4), p_mutation=p_mutation)
+    return params, specs, mutation_draws(draw(st.integers(0, 99)), 3, list(range(n)), k)
+
+
+@settings(max_examples=300, deadline=None)
+@given(child_batches())
+def test_children_made_together_equal_children_made_one_by_one(
+        batch: tuple[ICSParams, list[ChildSpec], np.ndarray]) -> None:
+    params, specs, draws = batch
+    together = make_children(specs, params, draws)
+    for i, spec in enumerate(specs):
+        assert Rule(*(int(field[i]) for field in together)) == make_child(spec, params, draws[i])
+
+
+@pytest.mark.parametrize("k, p_crossover", [(2, 0.6), (9, 1.0), (64, 0.3)])
+def test_pairs_draw_what_the_scalar_draws_give(k: int, p_crossover: float) -> None:
+    """The crossover points and strengths of 300 pairs, drawn at once, are the per-pair draws
+    of `rng.scalar_uniform` / `rng.scalar_int` (how children were planned one by one)."""
+    n = 600
+    strength = np.random.default_rng(k).uniform(0, 30, n)
+    nom = Nominations(np.arange(n), np.zeros(n), strength, (Rule(0, 0, 0, 0, 0),) * n,
+                      np.arange(n), np.zeros(n), 0, 0, -1.0, -1, None, 0.0)
+    params = ICSParams(k=k, tag_bits=0, effector_bits=2, p_crossover=p_crossover)
+    points, strengths = _pairs(nom, params, 5, 17)
+    for j in range(n // 2):
+        cross = rng.scalar_uniform(5, rng.Stream.PAIR, 17, j) <= p_crossover
+        point = 1 + rng.scalar_int(5, rng.Stream.CROSSOVER_POINT, 17, j, 3 * k - 1) if cross else 0
+        assert points[j] == point
+        assert strengths[j] == (float(strength[2 * j]) + float(strength[2 * j + 1])) / 2
+    assert 0 < sum(p > 0 for p in points) <= n // 2
 
 
 def test_selection_keys_weight_by_strength_and_skip_nonpositive() -> None:

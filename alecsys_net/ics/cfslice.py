@@ -24,7 +24,7 @@ from alecsys_net.ics.exchange import (
     SliceStats,
     Weakest,
 )
-from alecsys_net.ics.genetic import make_child, mutation_draws, nominate, smallest_first
+from alecsys_net.ics.genetic import make_children, mutation_draws, nominate, smallest_first
 from alecsys_net.ics.params import ICSParams
 from alecsys_net.ics.population import FIXED_POINT_SCALE, Population
 
@@ -448,14 +448,12 @@ class CFSlice:
         else:  # covering or mutespec children only: nothing to draw
             draws = np.zeros((len(mine), 6 * p.k))
         rows = np.array([self.row_of.pop(spec.position_gid) for spec in mine], dtype=np.intp)
-        for row, spec, row_draws in zip(rows.tolist(), mine, draws, strict=True):
-            rule = make_child(spec, p, row_draws)
-            pop.care1[row], pop.value1[row] = rule.care1, rule.value1
-            pop.care2[row], pop.value2[row] = rule.care2, rule.value2
-            pop.action[row] = rule.action
-            pop.gid[row] = spec.child_gid
-            pop.strength[row] = spec.strength
-            self.row_of[spec.child_gid] = row
+        gids = [spec.child_gid for spec in mine]
+        pop.care1[rows], pop.value1[rows], pop.care2[rows], pop.value2[rows], pop.action[rows] = \
+            make_children(mine, p, draws)
+        pop.gid[rows] = gids
+        pop.strength[rows] = [spec.strength for spec in mine]
+        self.row_of.update(zip(gids, rows.tolist(), strict=True))
         for narrow, wide in zip(self._conditions, self._population_conditions(), strict=True):
             narrow[rows] = wide[rows]
         for name in ("wins", "var_n", "var_mean", "var_m2"):

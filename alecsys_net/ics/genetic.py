@@ -101,6 +101,69 @@ def make_child(spec: ChildSpec, params: ICSParams, draws: np.ndarray) -> Rule:
     return mutate(child, params.p_mutation, draws, k) if spec.mutate else child
 
 
+def make_children(specs: list[ChildSpec], params: ICSParams,
+                  draws: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The rules `make_child` makes, for many children at once: (care1, value1, care2, value2,
+    action) as uint64 arrays, computed on the bit masks of all children together (a GA round
+    at 10^6 rules makes 200,000 children; one by one that took 7 s).  Mutespec children,
+    at most two a round, go one by one."""
+    k, n = params.k, len(specs)
+    full = np.uint64((1 << k) - 1)
+    a = np.array([spec.parent_a for spec in specs], dtype=np.uint64).reshape(n, 5)
+    b = np.array([spec.parent_b for spec in specs], dtype=np.uint64).reshape(n, 5)
+    point = np.array([spec.crossover_point for spec in specs], dtype=np.int64)
+    second = np.array([spec.second for spec in specs], dtype=bool)[:, None]
+    heads = [_top_bits_array(point - offset, k) for offset in (0, k, 2 * k)]
+    field_heads = np.stack([heads[0], heads[0], heads[1], heads[1], heads[2]], axis=1)
+    first = (a & field_heads) | (b & (full ^ field_heads))
+    other = (b & field_heads) | (a & (full ^ field_heads))
+    crossed = (point > 0)[:, None]
+    child = np.where(crossed, np.where(second, other, first), np.where(second, b, a))
+    mutating = np.array([spec.mutate for spec in specs], dtype=bool)
+    if mutating.any():
+        _mutate_masks(child, mutating, params.p_mutation, draws, k)
+    for i, spec in enumerate(specs):
+        if spec.mutespec_position >= 0:
+            child[i] = make_child(spec, params, draws[i])
+    return tuple(child[:, j] for j in range(5))
+
+
+def _top_bits_array(count: np.ndarray, k: int) -> np.ndarray:
+    """`_top_bits` for an array of counts."""
+    count = np.clip(count, 0, k)
+    low = (np.uint64(1) << np.minimum(k - count, 63).astype(np.uint64)) - np.uint64(1)
+    low = np.where(count == 0, np.uint64((1 << k) - 1), low)
+    return np.uint64((1 << k) - 1) ^ np.where(count == k, np.uint64(0), low)
+
+
+def _mutate_masks(child: np.ndarray, mutating: np.ndarray, p_mutation: float,
+                  draws: np.ndarray, k: int) -> None:
+    """`mutate` on the masks, in place: the rows of ``child`` (n x 5) that mutate and draw at
+    least one hit become their symbols' rule (in-range masks, values only under cares)."""
+    hits = (draws[:, :3 * k] <= p_mutation) & mutating[:, None]
+    rows = np.flatnonzero(hits.any(axis=1))
+    if not rows.size:
+        return
+    hits, up = hits[rows], draws[rows, 3 * k:] <= 0.5
+    weights = np.uint64(1) << np.arange(k - 1, -1, -1, dtype=np.uint64)
+
+    def mask(bits: np.ndarray) -> np.ndarray:
+        return (bits * weights).sum(axis=1, dtype=np.uint64)
+
+    full = np.uint64((1 << k) - 1)
+    out = child[rows]
+    for field, start in ((0, 0), (2, k)):
+        hit, choice = mask(hits[:, start:start + k]), mask(up[:, start:start + k])
+        care = out[:, field] & full
+        value = out[:, field + 1] & care
+        zero, dont_care = care & ~value, full ^ care
+        out[:, field] = ((care & ~hit) | (hit & ~(care & choice))) & full
+        out[:, field + 1] = ((value & ~hit) | (hit & ((zero & ~choice) | (dont_care & choice)))) \
+            & full
+    out[:, 4] = (out[:, 4] & full) ^ mask(hits[:, 2 * k:])
+    child[rows] = out
+
+
 def selection_keys(strength: F64, gid: I64, seed: int, cycle: int) -> F64:
     """Efraimidis-Spirakis keys log(u)/w: the largest keys form a strength-weighted sample
     without replacement; rules of strength <= 0 get -inf and are never chosen."""
@@ -184,21 +247,12 @@ def plan_children(nom: Nominations, params: ICSParams, seed: int, cycle: int,
                   next_gid: int) -> list[ChildSpec]:
     """GA steps 2-3 at the coordinator: pair parents in key order, draw COPs, assign fresh ids
     and replacement positions; then mutespec on the rule of highest variance."""
-    k = params.k
-    pairs = len(nom.parent_gid) // 2
-    weak = [int(g) for g in nom.weak_gid]
-    children: list[ChildSpec] = []
-    for j in range(pairs):
-        a, b = nom.parent_rules[2 * j], nom.parent_rules[2 * j + 1]
-        strength = (float(nom.parent_strength[2 * j]) + float(nom.parent_strength[2 * j + 1])) / 2
-        do_cross = rng.scalar_uniform(seed, rng.Stream.PAIR, cycle, j) <= params.p_crossover
-        point = 1 + rng.scalar_int(seed, rng.Stream.CROSSOVER_POINT, cycle, j, 3 * k - 1) \
-            if do_cross else 0
-        for second in (False, True):
-            if len(children) >= len(weak):
-                break
-            children.append(ChildSpec(weak[len(children)], next_gid + len(children), a, b,
-                                      point, second, True, strength, -1, 0))
+    weak = nom.weak_gid.tolist()
+    points, strengths = _pairs(nom, params, seed, cycle)
+    rules = nom.parent_rules
+    children = [ChildSpec(weak[i], next_gid + i, rules[i & ~1], rules[i | 1], points[i >> 1],
+                          i & 1 == 1, True, strengths[i >> 1], -1, 0)
+                for i in range(min(2 * len(points), len(weak)))]
     spec = _mutespec(nom, params, seed, cycle)
     if spec is not None and len(children) + 2 <= len(weak):
         position, rule, strength = spec
@@ -206,6 +260,21 @@ def plan_children(nom: Nominations, params: ICSParams, seed: int, cycle: int,
             children.append(ChildSpec(weak[len(children)], next_gid + len(children), rule, rule,
                                       0, False, False, strength, position, value))
     return children
+
+
+def _pairs(nom: Nominations, params: ICSParams, seed: int,
+           cycle: int) -> tuple[list[int], list[float]]:
+    """Each pair of parents' crossover point (0: none) and its children's strength, the mean
+    of the parents'; pair j's draws are keyed by j (`rng.scalar_uniform`'s numbers, drawn for
+    every pair at once)."""
+    k, pairs = params.k, len(nom.parent_gid) // 2
+    j = np.arange(pairs, dtype=np.int64)
+    crossing = rng.uniform(rng.base_key(seed, rng.Stream.PAIR, cycle), j) <= params.p_crossover
+    u = rng.uniform(rng.base_key(seed, rng.Stream.CROSSOVER_POINT, cycle), j)
+    points = np.minimum((u * (3 * k - 1)).astype(np.int64), 3 * k - 2) + 1  # `rng.scalar_int`
+    strength = nom.parent_strength[:2 * pairs]
+    return (np.where(crossing, points, 0).tolist(),
+            ((strength[0::2] + strength[1::2]) / 2).tolist())
 
 
 def cover_rule(message: int, params: ICSParams, seed: int, cycle: int, child_gid: int) -> Rule:
