@@ -37,7 +37,9 @@ from alecsys_net.ics.exchange import (
     CycleDown,
     CycleUp,
     NominateRequest,
+    Nominations,
     SliceStats,
+    Weakest,
 )
 from alecsys_net.ics.genetic import nominate
 from alecsys_net.ics.inprocess import in_process_cs
@@ -88,13 +90,18 @@ VALID = _valid_messages()
 
 
 def _fixed_layout_messages() -> list[bytes]:
-    """The hot messages in their fixed binary layout (alecsys_net/fleet/layout.py)."""
+    """The messages of the fixed binary layout (alecsys_net/fleet/layout.py)."""
     rule = Rule(1, 1, 0, 0, 1)
     down = CycleDown(7, (5, 9), Credit(6, [1, 2], [0.5, -1.0], [True, False]),
                      (ChildSpec(3, 21, rule, rule, 2, False, True, 4.0, 1, 0),))
     msgs: list[Any] = [wire.CycleMsg(1, down), wire.CycleMsg(2, CycleDown(8, (1,), None, ())),
                        wire.UpMsg(1, CycleUp(7, [Candidate(1.0, 2, 0.5, 1, 9)],
-                                             SliceStats(10, 3, 20)), 5, [(0, 5)], 0)]
+                                             SliceStats(10, 3, 20), Weakest(2.5, 4)), 5,
+                                  [(0, 5)], 0),
+                       wire.NominationsMsg(1, Nominations(
+                           np.array([4, 5]), np.array([-0.5, -0.7]), np.array([9.0, 8.0]),
+                           (rule, rule), np.array([1]), np.array([0.1]), 10, 2, 3.0, 4, rule,
+                           9.0), 0)]
     out = [layout.encode_fleet(m) for m in msgs]
     assert all(b[0] == layout.MAGIC for b in out)
     return out

@@ -14,13 +14,14 @@ from hypothesis import strategies as st
 
 from alecsys_net.fleet import layout
 from alecsys_net.fleet.layout import LAYOUT_VERSION, decode_fleet, encode_fleet
-from alecsys_net.fleet.wire import DOWN_TYPES, UP_TYPES, CycleMsg, ProbeMsg, UpMsg
+from alecsys_net.fleet.wire import DOWN_TYPES, UP_TYPES, CycleMsg, NominationsMsg, ProbeMsg, UpMsg
 from alecsys_net.ics.exchange import (
     Candidate,
     ChildSpec,
     Credit,
     CycleDown,
     CycleUp,
+    Nominations,
     SliceStats,
     Weakest,
 )
@@ -54,10 +55,27 @@ UPS = st.builds(UpMsg, I64, st.builds(CycleUp, I64, st.lists(CANDIDATES, max_siz
                 I64, st.lists(st.tuples(I64, I64), max_size=4), I64)
 
 
+@st.composite
+def nominations_msgs(draw: st.DrawFn) -> NominationsMsg:
+    n, w = draw(st.integers(0, 6)), draw(st.integers(0, 4))
+
+    def array(values: Any, count: int, dtype: Any) -> np.ndarray:
+        return np.array(draw(st.lists(values, min_size=count, max_size=count)), dtype=dtype)
+
+    nominations = Nominations(
+        array(I64, n, np.int64), array(F64, n, np.float64), array(F64, n, np.float64),
+        tuple(draw(st.lists(RULES, min_size=n, max_size=n))), array(I64, w, np.int64),
+        array(F64, w, np.float64), draw(I64), draw(I64), draw(F64), draw(I64),
+        draw(st.none() | RULES), draw(F64))
+    return NominationsMsg(draw(I64), nominations, draw(I64))
+
+
 def same(a: Any, b: Any) -> None:
     """Equal, of the same types all the way down (floats compared by their bits)."""
     assert type(a) is type(b), (a, b)
-    if isinstance(a, float):
+    if isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+    elif isinstance(a, float):
         assert struct.pack("<d", a) == struct.pack("<d", b)
     elif isinstance(a, tuple | list):
         assert len(a) == len(b)
@@ -89,6 +107,15 @@ def test_up_messages_round_trip_to_the_codecs_values(msg: UpMsg) -> None:
     same(decode_fleet(data, UP_TYPES), decode(encode(msg), UpMsg))
 
 
+@settings(max_examples=200, deadline=None)
+@given(nominations_msgs())
+def test_nominations_round_trip_to_the_codecs_values(msg: NominationsMsg) -> None:
+    data = encode_fleet(msg)
+    assert data[0] == layout.MAGIC
+    same(decode_fleet(data, UP_TYPES), msg)
+    same(decode_fleet(data, UP_TYPES), decode(encode(msg), NominationsMsg))
+
+
 def test_float_bits_survive() -> None:
     odd = [-0.0, 5e-324, float("inf"), np.nextafter(1.0, 2.0).item(), float("nan")]
     msg = CycleMsg(1, CycleDown(2, (1,), Credit(1, [1] * 5, odd, [True] * 5), ()))
@@ -102,11 +129,14 @@ def test_float_bits_survive() -> None:
     CycleMsg(1, CycleDown(2, (1,), Credit(1, [2**63], [0.5], [True]), ())),  # gid > int64
     UpMsg(1, CycleUp(2, [Candidate(1.0, 1, 1.0, 1, -1)], SliceStats(1, 1, 1)), 0, [], 0),
     UpMsg(1, CycleUp(2, [], SliceStats(2**63, 1, 1)), 0, [], 0),
+    NominationsMsg(1, Nominations(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), (),
+                                  np.zeros(0, np.int64), np.zeros(0), 2**63, 0, 0.0, -1, None,
+                                  0.0), 0),  # a sum beyond int64
 ])
 def test_values_beyond_the_layout_go_by_the_codec(msg: Any) -> None:
     data = encode_fleet(msg)
     assert data[0] != layout.MAGIC
-    assert decode_fleet(data, (type(msg),)) == msg
+    same(decode_fleet(data, (type(msg),)), msg)
 
 
 def test_other_messages_and_the_codec_switch(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -140,7 +170,14 @@ def _poke(data: bytes, at: int, value: int) -> bytes:
     return data[:at] + bytes([value]) + data[at + 1:]
 
 
-CYCLE, UP = _cycle_bytes(), _up_bytes()
+def _nominations_bytes() -> bytes:
+    rule = Rule(1, 1, 0, 0, 1)
+    return encode_fleet(NominationsMsg(1, Nominations(
+        np.array([4, 5]), np.array([-0.5, -0.7]), np.array([9.0, 8.0]), (rule, rule),
+        np.array([1]), np.array([0.1]), 10, 2, 3.0, 4, rule, 9.0), 0))
+
+
+CYCLE, UP, NOMINATIONS = _cycle_bytes(), _up_bytes(), _nominations_bytes()
 HEAD = struct.calcsize("<BBBBqqqIII")
 WINNER = HEAD + 8 * 2 + 16 * 2  # the first credit.winner byte
 SECOND = len(CYCLE) - layout.CHILD.itemsize + 2 * 8 + 2 * 40 + 8  # its flag "second"
@@ -162,6 +199,10 @@ SECOND = len(CYCLE) - layout.CHILD.itemsize + 2 * 8 + 2 * 40 + 8  # its flag "se
     (_poke(CYCLE, 3, 0), DOWN_TYPES, r"credit fields set without the credit flag"),
     (_poke(UP, 3, 4), UP_TYPES, r"unknown flags 0x04"),
     (_poke(UP, 3, 1), UP_TYPES, r"payload has \d+ bytes, its header needs"),  # no weakest
+    (NOMINATIONS[:-8], UP_TYPES, r"^NominationsMsg \(fixed layout v2\): payload has"),
+    (_poke(NOMINATIONS, 3, 0), UP_TYPES, r"payload has \d+ bytes, its header needs"),
+    (_poke(NOMINATIONS, 3, 2), UP_TYPES, r"unknown flags 0x02"),
+    (NOMINATIONS, DOWN_TYPES, r"got NominationsMsg \(fixed layout\)"),
     (_poke(CYCLE, WINNER, 2), DOWN_TYPES, r"credit.winner holds bytes other than 0 and 1"),
     (_poke(CYCLE, SECOND, 7), DOWN_TYPES,
      r"children.second holds bytes other than 0 and 1"),

@@ -370,7 +370,7 @@ class Worker:
                 parts.append(answer.nominations)
                 bad += answer.bad_payloads
             mine = merge_nominations(parts, request.parents, request.weak)
-        self.t.publish(self._up_key, encode(NominationsMsg(msg.seq, mine, bad)))
+        self.t.publish(self._up_key, encode_fleet(NominationsMsg(msg.seq, mine, bad)))
 
     def _gather(self, msg: GatherMsg) -> None:
         """Send this slice straight to the coordinator (children do the same on their own)."""

@@ -1,10 +1,13 @@
-"""The fixed binary layout of the two hot messages: `CycleMsg` down and `UpMsg` up.
+"""The fixed binary layout of the hot messages: `CycleMsg` down and `UpMsg` up, and the GA's
+`NominationsMsg`.
 
-Every cycle sends one of each per worker, so their encoding is on the critical path of every
-cycle (issue 17).  Instead of the general codec's msgpack envelope and per-field validators
-they travel as a header `struct` followed by packed little-endian arrays: decoding is a
-struct unpack, a few `numpy.frombuffer` views and one ``tolist`` per array.  Every other fleet
-message (GA nominations, gathers, probes, control) keeps the general codec.
+Every cycle sends one CycleMsg and one UpMsg per worker, so their encoding is on the critical
+path of every cycle (issue 17); a GA round at 10^6 rules nominates 200,000 parents, whose rules
+the codec validated one integer at a time (seconds per round).  Instead of the general codec's
+msgpack envelope and per-field validators they travel as a header `struct` followed by packed
+little-endian arrays: decoding is a struct unpack, a few `numpy.frombuffer` views and one
+``tolist`` per array.  Every other fleet message (gathers, probes, control) keeps the general
+codec.
 
 A fixed-layout payload starts with the byte 0xC1, which msgpack never uses, so it cannot be
 mistaken for a codec envelope (and a fleet that speaks only the codec refuses it as malformed
@@ -32,9 +35,17 @@ messages went.
                                               candidates and compute_ns_each pairs
                        candidates (f64 i64 f64 i64 u64)[n], compute_ns_each i64[e, 2],
                        with the flag: weakest (f64 i64)
+    kind 3, NominationsMsg:  header  <BBBB qII qqdqdq  magic kind version flags(bit 0:
+                                              max_variance_rule) seq, counts of parents and
+                                              weak rules, variance_sum_fx variance_count
+                                              max_variance max_variance_gid
+                                              max_variance_strength bad_payloads
+                       parent_gid i64[n], parent_key f64[n], parent_strength f64[n],
+                       parent_rules u64[n, 5], weak_gid i64[w], weak_strength f64[w],
+                       with the flag: max_variance_rule u64[5]
 
 Version 2 added the UpMsg's weakest rule (`CycleUp.weakest`, a covering round without its
-round trip).
+round trip) and the NominationsMsg.
 """
 
 from __future__ import annotations
@@ -45,17 +56,18 @@ from typing import Any
 
 import numpy as np
 
-from alecsys_net.fleet.wire import CycleMsg, UpMsg
+from alecsys_net.fleet.wire import CycleMsg, NominationsMsg, UpMsg
 from alecsys_net.ics.exchange import (
     Candidate,
     ChildSpec,
     Credit,
     CycleDown,
     CycleUp,
+    Nominations,
     SliceStats,
     Weakest,
 )
-from alecsys_net.ics.notation import Rule
+from alecsys_net.ics.notation import Rule, rule_matrix
 from alecsys_net.net.codec import DEFAULT_MAX_SIZE, DecodeError, decode, encode
 
 __all__ = ["LAYOUT_ENV", "LAYOUT_VERSION", "MAGIC", "decode_fleet", "encode_fleet", "use_layout"]
@@ -71,8 +83,9 @@ MAGIC = 0xC1
 """First byte of a fixed-layout payload: a byte msgpack never uses."""
 LAYOUT_VERSION = 2
 """Version of the layouts below; bump it when either changes."""
-_KIND_CYCLE, _KIND_UP = 1, 2
+_KIND_CYCLE, _KIND_UP, _KIND_NOMINATIONS = 1, 2, 3
 _FLAG_CREDIT = 1
+_FLAG_MAX_VARIANCE_RULE = 1
 _FLAG_WEAKEST = 1
 _WEAKEST = "dq"
 """The UpMsg's weakest rule: strength, gid."""
@@ -80,6 +93,8 @@ _WEAKEST = "dq"
 _HEAD = struct.Struct("<BBBB")
 _CYCLE = struct.Struct("<BBBBqqqIII")
 _UP = struct.Struct("<BBBBqqqqqqqII")
+_NOMINATIONS = struct.Struct("<BBBBqIIqqdqdq")
+_KINDS = {_KIND_CYCLE: CycleMsg, _KIND_UP: UpMsg, _KIND_NOMINATIONS: NominationsMsg}
 
 CHILD = np.dtype([("position_gid", "<i8"), ("child_gid", "<i8"), ("parent_a", "<u8", (5,)),
                   ("parent_b", "<u8", (5,)), ("crossover_point", "<i8"), ("second", "u1"),
@@ -104,12 +119,12 @@ def use_layout(name: str) -> None:
 
 
 def encode_fleet(msg: Any) -> bytes:
-    """The wire bytes of a fleet message: CycleMsg and UpMsg in the fixed layout (the codec
-    when a value does not fit it), every other message by the codec."""
-    kind = type(msg)
-    if FIXED and (kind is CycleMsg or kind is UpMsg):
+    """The wire bytes of a fleet message: CycleMsg, UpMsg and NominationsMsg in the fixed
+    layout (the codec when a value does not fit it), every other message by the codec."""
+    encoder = _ENCODERS.get(type(msg)) if FIXED else None
+    if encoder is not None:
         try:
-            return _encode_cycle(msg) if kind is CycleMsg else _encode_up(msg)
+            return encoder(msg)
         except (struct.error, OverflowError, ValueError, TypeError):
             pass  # a value beyond the layout's ranges: this message goes by the codec
     return encode(msg)
@@ -134,8 +149,16 @@ def _encode_cycle(msg: CycleMsg) -> bytes:
                       credit_cycle, len(down.messages), n_credit, len(down.children)) \
         + struct.pack(_cycle_body(len(down.messages), n_credit), *values)
     if down.children:
-        out += np.array(list(down.children), dtype=CHILD).tobytes()
+        out += _children_bytes(down.children)
     return out
+
+
+def _children_bytes(children: tuple[ChildSpec, ...]) -> bytes:
+    """The CHILD records, filled a field at a time (a GA round at 10^6 rules has 200,000)."""
+    out = np.empty(len(children), dtype=CHILD)
+    for name, column in zip(_CHILD_FIELDS, zip(*children, strict=True), strict=True):
+        out[name] = rule_matrix(column) if name.startswith("parent_") else column
+    return out.tobytes()
 
 
 def _bit(flag: object) -> int:
@@ -158,6 +181,38 @@ def _encode_up(msg: UpMsg) -> bytes:
         + struct.pack(f"<{_CANDIDATE * n_cand}{2 * n_each}q{trailer}", *values)
 
 
+def _encode_nominations(msg: NominationsMsg) -> bytes:
+    nom = msg.nominations
+    flags, extra = 0, b""
+    if nom.max_variance_rule is not None:
+        flags, extra = _FLAG_MAX_VARIANCE_RULE, _rules_bytes([nom.max_variance_rule])
+    head = _NOMINATIONS.pack(MAGIC, _KIND_NOMINATIONS, LAYOUT_VERSION, flags, msg.seq,
+                             len(nom.parent_gid), len(nom.weak_gid), nom.variance_sum_fx,
+                             nom.variance_count, nom.max_variance, nom.max_variance_gid,
+                             nom.max_variance_strength, msg.bad_payloads)
+    arrays = [_exact(nom.parent_gid, "<i8"), _exact(nom.parent_key, "<f8"),
+              _exact(nom.parent_strength, "<f8")]
+    tail = [_exact(nom.weak_gid, "<i8"), _exact(nom.weak_strength, "<f8")]
+    return b"".join([head, *arrays, _rules_bytes(nom.parent_rules), *tail, extra])
+
+
+def _exact(values: np.ndarray, dtype: str) -> bytes:
+    """The array's bytes in ``dtype``, refusing (ValueError) any value that would change."""
+    out = np.asarray(values).astype(dtype)
+    if not np.array_equal(out, values, equal_nan=out.dtype.kind == "f"):
+        raise ValueError(f"a value does not fit {dtype}")
+    return out.tobytes()
+
+
+def _rules_bytes(rules: tuple[Rule, ...] | list[Rule]) -> bytes:
+    """Rules as u64[n, 5] (OverflowError beyond 64 bits: the codec then carries them)."""
+    return rule_matrix(rules).astype("<u8", copy=False).tobytes()
+
+
+_ENCODERS: dict[type, Any] = {CycleMsg: _encode_cycle, UpMsg: _encode_up,
+                              NominationsMsg: _encode_nominations}
+
+
 # --- decode ---------------------------------------------------------------------------------
 
 
@@ -174,7 +229,7 @@ def decode_fleet(data: bytes | bytearray | memoryview, expected: tuple[type, ...
         raise DecodeError(f"fixed layout: payload of {len(raw)} bytes is shorter than its "
                           f"{_HEAD.size}-byte header")
     _, kind, version, _ = _HEAD.unpack_from(raw)
-    cls = {_KIND_CYCLE: CycleMsg, _KIND_UP: UpMsg}.get(kind)
+    cls = _KINDS.get(kind)
     if cls is None:
         raise DecodeError(f"fixed layout: unknown message kind {kind}")
     name = f"{cls.__qualname__} (fixed layout v{LAYOUT_VERSION})"
@@ -185,7 +240,7 @@ def decode_fleet(data: bytes | bytearray | memoryview, expected: tuple[type, ...
         raise DecodeError(f"{name}: layout version mismatch: got {version}, expected "
                           f"{LAYOUT_VERSION}")
     try:
-        return _decode_cycle(raw) if cls is CycleMsg else _decode_up(raw)
+        return _DECODERS[kind](raw)
     except _Bad as bad:
         raise DecodeError(f"{name}: {bad}") from None
 
@@ -233,12 +288,11 @@ def _children(a: np.ndarray) -> tuple[ChildSpec, ...]:
     for flag in ("second", "mutate"):
         if a[flag].max() > 1:
             raise _Bad(f"children.{flag} holds bytes other than 0 and 1")
-    columns = [a[f].tolist() for f in _CHILD_FIELDS]
-    columns[2] = [Rule(*r) for r in columns[2]]
-    columns[3] = [Rule(*r) for r in columns[3]]
+    columns: list[Any] = [map(Rule, *a[f].T.tolist()) if f.startswith("parent_") else
+                          a[f].tolist() for f in _CHILD_FIELDS]
     columns[5] = [s == 1 for s in columns[5]]
     columns[6] = [m == 1 for m in columns[6]]
-    return tuple(ChildSpec(*c) for c in zip(*columns, strict=True))
+    return tuple(map(ChildSpec, *columns))
 
 
 def _decode_up(raw: bytes) -> UpMsg:
@@ -258,3 +312,34 @@ def _decode_up(raw: bytes) -> UpMsg:
     each = [(values[i], values[i + 1]) for i in range(split, end, 2)]
     return UpMsg(seq, CycleUp(cycle, candidates, SliceStats(energy_fx, active, size), weakest),
                  worst, each, bad)
+
+
+def _decode_nominations(raw: bytes) -> NominationsMsg:
+    if len(raw) < _NOMINATIONS.size:
+        _check_size(raw, _NOMINATIONS.size)
+    (_, _, _, flags, seq, n, w, var_sum, var_count, max_var, max_gid, max_strength,
+     bad) = _NOMINATIONS.unpack_from(raw)
+    if flags & ~_FLAG_MAX_VARIANCE_RULE:
+        raise _Bad(f"unknown flags 0x{flags:02x}")
+    has_rule = bool(flags & _FLAG_MAX_VARIANCE_RULE)
+    _check_size(raw, _NOMINATIONS.size + 64 * n + 16 * w + 40 * has_rule)
+    at = _NOMINATIONS.size
+
+    def take(dtype: str, count: int) -> np.ndarray:
+        nonlocal at
+        out = np.frombuffer(raw, dtype, count, at).astype(dtype[1:])
+        at += out.itemsize * count
+        return out
+
+    parent_gid, parent_key, parent_strength = take("<i8", n), take("<f8", n), take("<f8", n)
+    parent_rules = tuple(map(Rule, *take("<u8", 5 * n).reshape(n, 5).T.tolist()))
+    weak_gid, weak_strength = take("<i8", w), take("<f8", w)
+    max_rule = Rule(*take("<u8", 5).tolist()) if has_rule else None
+    nominations = Nominations(parent_gid, parent_key, parent_strength, parent_rules, weak_gid,
+                              weak_strength, var_sum, var_count, max_var, max_gid, max_rule,
+                              max_strength)
+    return NominationsMsg(seq, nominations, bad)
+
+
+_DECODERS: dict[int, Any] = {_KIND_CYCLE: _decode_cycle, _KIND_UP: _decode_up,
+                             _KIND_NOMINATIONS: _decode_nominations}

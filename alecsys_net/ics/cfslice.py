@@ -53,6 +53,8 @@ class CFSlice:
         self._changed: list[np.ndarray] = []
         """Rows rewritten by generations `_log_base` + 1, ..., `_generation`."""
         self._log_base = 0
+        self._changed_memo: tuple[int, int, np.ndarray | None] | None = None
+        """The last `_changed_since` answer: (since, at generation, rows)."""
         self._low = np.zeros(len(population), dtype=bool)
         """Rows whose strength is <= `_low_bound` (the weak pool, see `weak_pool`)."""
         self._low_bound = -np.inf
@@ -301,8 +303,15 @@ class CFSlice:
         (or the log no longer reaches back that far)."""
         if generation < self._log_base:
             return None
-        changed = np.unique(np.concatenate(self._changed[generation - self._log_base:]))
-        return None if changed.size * 8 > len(self.pop) else changed
+        memo = self._changed_memo
+        if memo is not None and memo[:2] == (generation, self._generation):
+            return memo[2]  # the cached lists made at one generation all ask the same
+        changed: np.ndarray | None = np.unique(
+            np.concatenate(self._changed[generation - self._log_base:]))
+        if changed is not None and changed.size * 8 > len(self.pop):
+            changed = None
+        self._changed_memo = (generation, self._generation, changed)
+        return changed
 
     def _log_children(self, rows: np.ndarray) -> None:
         """Record the rows a generation of children rewrote; keep the log short."""

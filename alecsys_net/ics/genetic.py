@@ -13,7 +13,7 @@ import numpy as np
 
 from alecsys_net.ics import rng
 from alecsys_net.ics.exchange import ChildSpec, Nominations
-from alecsys_net.ics.notation import Rule
+from alecsys_net.ics.notation import Rule, rule_matrix
 from alecsys_net.ics.params import ICSParams
 from alecsys_net.ics.population import F64, I64, Population, fixed_point_sum, from_fixed_point
 
@@ -107,10 +107,10 @@ def make_children(specs: list[ChildSpec], params: ICSParams,
     action) as uint64 arrays, computed on the bit masks of all children together (a GA round
     at 10^6 rules makes 200,000 children; one by one that took 7 s).  Mutespec children,
     at most two a round, go one by one."""
-    k, n = params.k, len(specs)
+    k = params.k
     full = np.uint64((1 << k) - 1)
-    a = np.array([spec.parent_a for spec in specs], dtype=np.uint64).reshape(n, 5)
-    b = np.array([spec.parent_b for spec in specs], dtype=np.uint64).reshape(n, 5)
+    a = rule_matrix([spec.parent_a for spec in specs])
+    b = rule_matrix([spec.parent_b for spec in specs])
     point = np.array([spec.crossover_point for spec in specs], dtype=np.int64)
     second = np.array([spec.second for spec in specs], dtype=bool)[:, None]
     heads = [_top_bits_array(point - offset, k) for offset in (0, k, 2 * k)]
@@ -179,6 +179,11 @@ def rule_at(pop: Population, row: int) -> Rule:
                 int(pop.value2[row]), int(pop.action[row]))
 
 
+def rules_at(pop: Population, rows: np.ndarray) -> tuple[Rule, ...]:
+    """`rule_at` for many rows: one ``tolist`` per mask (200,000 parents at 10^6 rules)."""
+    return tuple(map(Rule, *(getattr(pop, name)[rows].tolist() for name in Rule._fields)))
+
+
 def smallest_first(value: np.ndarray, gid: np.ndarray, count: int) -> np.ndarray:
     """Indices of the `count` smallest (value, gid) pairs in that order, in O(n) for small
     counts: a partition then an exact sort of the few candidates (ties included)."""
@@ -221,7 +226,7 @@ def nominate(pop: Population, seed: int, cycle: int, parents: int, weak: int,
         var_sum = var_count = 0
     return Nominations(
         pop.gid[order].copy(), keys[order].copy(), pop.strength[order].copy(),
-        tuple(rule_at(pop, int(r)) for r in order),
+        rules_at(pop, order),
         pop.gid[weak_order].copy(), pop.strength[weak_order].copy(),
         var_sum, var_count, max_var, max_gid, max_rule, max_strength)
 
@@ -232,12 +237,13 @@ def merge_nominations(parts: list[Nominations], parents: int, weak: int) -> Nomi
     strength = np.concatenate([p.parent_strength for p in parts])
     rules = [r for p in parts for r in p.parent_rules]
     order = np.lexsort((gid, -key))[:parents]
+    kept = order.tolist()
     wgid = np.concatenate([p.weak_gid for p in parts])
     wstr = np.concatenate([p.weak_strength for p in parts])
     worder = np.lexsort((wgid, wstr))[:weak]
     best = max(parts, key=lambda p: (p.max_variance, -p.max_variance_gid))
     return Nominations(
-        gid[order], key[order], strength[order], tuple(rules[int(i)] for i in order),
+        gid[order], key[order], strength[order], tuple(map(rules.__getitem__, kept)),
         wgid[worder], wstr[worder], sum(p.variance_sum_fx for p in parts),
         sum(p.variance_count for p in parts), best.max_variance, best.max_variance_gid,
         best.max_variance_rule, best.max_variance_strength)
