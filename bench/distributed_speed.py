@@ -28,11 +28,13 @@ without it, as before).
     python bench/distributed_speed.py [--task mux|cover] [--rules 300] [--partitions 3]
         [--rounds 5] [--seconds 2] [--message-list 1] [--only NAME ...]
     python bench/distributed_speed.py --scaling [--task cover|mux] [--rules 1000000]
-        [--rounds 3] [--seconds 4] [--config NAME]
+        [--rounds 3] [--seconds 4 | --cycles WARM TIMED] [--config NAME]
 
 `--scaling` measures instead 1 and 2 workers at L = 1 and L = 4 (today's configuration, or
 `--config`), all four interleaved in each round, and prints each pair's 2-vs-1 ratio (issue 17:
->= 1.5x at L = 1, >= 1.8x at L = 4).  `--task` defaults to `mux` for the configuration table
+>= 1.5x at L = 1, >= 1.8x at L = 4).  `--cycles WARM TIMED` times cycles WARM .. WARM + TIMED
+instead of `--seconds`: at 10^6 rules a GA round takes seconds, and a time window holds one
+or none by chance.  `--task` defaults to `mux` for the configuration table
 and to `cover` for `--scaling` (as measured since issue 17 was filed).
 """
 
@@ -102,10 +104,15 @@ TASKS = {
 
 
 def drive(cs: ClassifierSystem, seconds: float, start: int = 0, seed: int = 1,
-          step: Callable[[ClassifierSystem, int, int], None] = cover_step) -> tuple[int, float]:
-    """Run for about ``seconds``; (cycles, elapsed s)."""
+          step: Callable[[ClassifierSystem, int, int], None] = cover_step,
+          count: int | None = None) -> tuple[int, float]:
+    """Run for about ``seconds``, or exactly ``count`` cycles; (cycles, elapsed s)."""
     cycles = 0
     started = time.perf_counter()
+    if count is not None:
+        for cycle in range(start, start + count):
+            step(cs, cycle, seed)
+        return count, time.perf_counter() - started
     deadline = started + seconds
     while True:
         for _ in range(20):
@@ -152,17 +159,33 @@ class Sample:
     cps: float
     cpu_ms: float
     puts: float
+    rounds: int = 0
+    """GA and covering rounds in the timed window."""
+
+
+@dataclass(frozen=True)
+class Cycles:
+    """A timed window of fixed cycles: cycles ``warm`` .. ``warm + timed`` after cycles
+    0 .. ``warm`` untimed.  Every configuration then times the same cycles and so the same GA
+    rounds; at 10^6 rules a GA round takes seconds, so the ratio of two time windows
+    depends on whether one of them happened to hold a GA round."""
+
+    warm: int
+    timed: int
 
 
 def measure(cfg: Config, task: Task, params: ICSParams, partitions: int, seconds: float,
-            warmup: float | None = None) -> Sample:
-    """One fresh fleet (or in-process system): warm up, then time a window."""
+            warmup: float | None = None, cycles_window: Cycles | None = None) -> Sample:
+    """One fresh fleet (or in-process system): warm up, then time a window (``seconds``
+    after ``warmup`` seconds, or ``cycles_window``)."""
     warmup = min(1.0, seconds / 3) if warmup is None else warmup
+    warm_count, timed_count = ((None, None) if cycles_window is None
+                               else (cycles_window.warm, cycles_window.timed))
     if cfg.inprocess:
         cs = in_process_cs(params, 1, partitions)
-        warm, _ = drive(cs, warmup, step=task.step)
+        warm, _ = drive(cs, warmup, step=task.step, count=warm_count)
         cpu = cpu_seconds()
-        cycles, elapsed = drive(cs, seconds, start=warm, step=task.step)
+        cycles, elapsed = drive(cs, seconds, start=warm, step=task.step, count=timed_count)
         return Sample(cycles / elapsed, 1e3 * (cpu_seconds() - cpu) / cycles, 0.0)
     use_layout(cfg.layout)
     backend = zenoh_fleet(params, 1, name="bench", workers=partitions, topology=cfg.topology,
@@ -170,11 +193,12 @@ def measure(cfg: Config, task: Task, params: ICSParams, partitions: int, seconds
                           receive=cfg.receive, low_latency=cfg.low_latency)
     cs = ClassifierSystem(params, 1, backend)
     try:
-        warm, _ = drive(cs, warmup, step=task.step)  # routes, caches, first GA rounds
+        # routes, caches, first GA rounds
+        warm, _ = drive(cs, warmup, step=task.step, count=warm_count)
         pids = _pids(backend)
         backend.timing.reset()
         cpu = cpu_seconds(pids)
-        cycles, elapsed = drive(cs, seconds, start=warm, step=task.step)
+        cycles, elapsed = drive(cs, seconds, start=warm, step=task.step, count=timed_count)
         cpu = cpu_seconds(pids) - cpu
         rounds = backend.timing.nominate_rounds
     finally:
@@ -182,7 +206,7 @@ def measure(cfg: Config, task: Task, params: ICSParams, partitions: int, seconds
     remote, roots = backend.topology.workers, len(backend.topology.roots())
     per_round = 1 + (remote - roots) + remote  # one down put to the roots, forwards, ups
     puts = per_round * (cycles + rounds) / cycles
-    return Sample(cycles / elapsed, 1e3 * cpu / cycles, puts)
+    return Sample(cycles / elapsed, 1e3 * cpu / cycles, puts, rounds)
 
 
 def _pids(backend: DistributedBackend) -> list[int]:
@@ -216,16 +240,16 @@ SCALING_HEADER = ("| L | workers | cycles/s | CPU ms/cycle | 2 workers vs 1 (cyc
 
 
 def scaling(task: Task, rules: int, rounds: int, seconds: float, warmup: float,
-            cfg: Config) -> str:
+            cfg: Config, cycles_window: Cycles | None = None) -> str:
     """1 and 2 workers at L = 1 and 4, interleaved; the table with each L's 2-vs-1 ratio."""
     runs = [(m, w) for m in (1, 4) for w in (1, 2)]
     results: dict[tuple[int, int], list[Sample]] = {run: [] for run in runs}
     for r in range(rounds):
         for m, w in runs:
-            s = measure(cfg, task, task.params(rules, m), w, seconds, warmup)
+            s = measure(cfg, task, task.params(rules, m), w, seconds, warmup, cycles_window)
             results[(m, w)].append(s)
             print(f"round {r + 1} L={m} workers={w}: {s.cps:,.1f} cycles/s, "
-                  f"{s.cpu_ms:.3f} CPU ms/cycle", flush=True)
+                  f"{s.cpu_ms:.3f} CPU ms/cycle, {s.rounds} GA or covering rounds", flush=True)
     med: Callable[[list[float]], float] = statistics.median
     rows = [SCALING_HEADER]
     for m, w in runs:
@@ -236,9 +260,12 @@ def scaling(task: Task, rules: int, rounds: int, seconds: float, warmup: float,
         ratio = "-" if w == 1 else f"{med([b.cps / a.cps for a, b in pairs]):.2f}x"
         rows.append(f"| {m} | {w} | {cps:,.1f} | {med([s.cpu_ms for s in samples]):.2f} | "
                     f"{ratio} | {med([s.puts for s in samples]):.1f} |")
+    window = (f"{seconds:g} s after {warmup:g} s of warm-up" if cycles_window is None else
+              f"cycles {cycles_window.warm:,}-{cycles_window.warm + cycles_window.timed:,} "
+              f"(the same GA rounds in every run)")
     return (f"{rules:,} rules, {cfg.name} configuration ({cfg.topology}, receive {cfg.receive}), "
-            f"{task.describe}; medians of {rounds} interleaved rounds of {seconds:g} s after "
-            f"{warmup:g} s of warm-up\n\n" + "\n".join(rows))
+            f"{task.describe}; medians of {rounds} interleaved rounds of {window}\n\n"
+            + "\n".join(rows))
 
 
 def main() -> None:
@@ -263,12 +290,16 @@ def main() -> None:
     parser.add_argument("--warmup", type=float, default=None,
                         help="warm-up seconds per run (default: min(1, seconds / 3); "
                         "3 with --scaling, so that the match cache fills)")
+    parser.add_argument("--cycles", type=int, nargs=2, metavar=("WARM", "TIMED"),
+                        help="--scaling: time cycles WARM .. WARM + TIMED instead of a time "
+                        "window (the same GA rounds in every run)")
     args = parser.parse_args()
     if args.scaling:
         rules = 10**6 if args.rules == 300 else args.rules
         config = next(c for c in CONFIGS if c.name == args.config)
         print(scaling(TASKS[args.task or "cover"], rules, args.rounds, args.seconds,
-                      3.0 if args.warmup is None else args.warmup, config))
+                      3.0 if args.warmup is None else args.warmup, config,
+                      None if args.cycles is None else Cycles(*args.cycles)))
         return
     configs = [c for c in CONFIGS if args.only is None or c.name in args.only]
     if args.partitions < 2:  # a coordinator slice needs a second partition
