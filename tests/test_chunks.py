@@ -109,7 +109,7 @@ def test_a_low_latency_fleet_with_messages_over_64_kb_stays_exact() -> None:
     from alecsys_net.fleet.layout import encode_fleet
     from alecsys_net.fleet.wire import CycleMsg
     from alecsys_net.ics.classifier_system import ClassifierSystem
-    from alecsys_net.ics.exchange import CycleDown
+    from alecsys_net.ics.exchange import NO_CHILDREN, CycleDown
     from alecsys_net.ics.inprocess import in_process_cs
     from alecsys_net.ics.multiplexer import mux_params
     from alecsys_net.workers.local import zenoh_fleet
@@ -136,4 +136,4 @@ def test_a_low_latency_fleet_with_messages_over_64_kb_stays_exact() -> None:
     finally:
         cs.close()
     assert max(sent) > 65_536
-    assert len(encode_fleet(CycleMsg(1, CycleDown(1, (1,), None, ())))) < PART_BYTES
+    assert len(encode_fleet(CycleMsg(1, CycleDown(1, (1,), None, NO_CHILDREN)))) < PART_BYTES

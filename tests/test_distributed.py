@@ -26,7 +26,16 @@ from alecsys_net.fleet.wire import (
     population_to_wire,
 )
 from alecsys_net.ics.classifier_system import ClassifierSystem
-from alecsys_net.ics.exchange import Candidate, ChildSpec, Credit, CycleDown, CycleUp, SliceStats
+from alecsys_net.ics.exchange import (
+    NO_CHILDREN,
+    Candidate,
+    Children,
+    ChildSpec,
+    Credit,
+    CycleDown,
+    CycleUp,
+    SliceStats,
+)
 from alecsys_net.ics.genetic import nominate
 from alecsys_net.ics.inprocess import in_process_cs, partition_gids
 from alecsys_net.ics.multiplexer import MuxTrainer, mux_params, stimulus
@@ -80,9 +89,10 @@ def test_wire_messages_round_trip_bit_exactly() -> None:
 
     rule = Rule(0b101, 0b001, (1 << 64) - 1, 0, 7)
     down = CycleDown(9, (3, 2**40), Credit(8, [1, 5], [0.1 + 0.2, -1e-300], [True, False]),
-                     (ChildSpec(4, 61, rule, rule, 3, True, False, 1 / 3, -1, 0),))
+                     Children.of([ChildSpec(4, 61, rule, rule, 3, True, False, 1 / 3, -1, 0)]))
     back = decode(encode(CycleMsg(1, down)), CycleMsg).down
-    assert back == down and type(back.children[0].parent_a) is Rule
+    assert back[:3] == down[:3] and back.children.specs() == down.children.specs()
+    assert [c.dtype for c in back.children] == [c.dtype for c in down.children]
     up = CycleUp(9, [Candidate(np.nextafter(1.0, 2.0), 3, 0.7, 5, 1)], SliceStats(2**50, 3, 4))
     got = decode(encode(UpMsg(1, up, 5, [(0, 5), (1, 1)], 7)), UpMsg)
     assert got.up == up and type(got.up.candidates[0]) is Candidate
@@ -144,7 +154,7 @@ def test_mux_cli_with_workers_prints_the_in_process_sha(process_group: ProcessGr
 
 
 def _wrong_version() -> bytes:
-    env = msgpack.unpackb(encode(CycleMsg(1, CycleDown(0, (1,), None, ()))))
+    env = msgpack.unpackb(encode(CycleMsg(1, CycleDown(0, (1,), None, NO_CHILDREN))))
     env["v"] = 99
     return bytes(msgpack.packb(env))
 

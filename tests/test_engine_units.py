@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from alecsys_net.ics import rng
 from alecsys_net.ics.cfslice import CFSlice
 from alecsys_net.ics.classifier_system import ClassifierSystem
-from alecsys_net.ics.exchange import ChildSpec, Credit, Nominations
+from alecsys_net.ics.exchange import Children, ChildSpec, Credit, Nominations
 from alecsys_net.ics.genetic import (
     _mutespec,
     _pairs,
@@ -22,6 +22,7 @@ from alecsys_net.ics.genetic import (
     merge_nominations,
     mutation_draws,
     nominate,
+    plan_children,
     rule_symbols,
     selection_keys,
 )
@@ -257,7 +258,7 @@ def child_batches(draw: st.DrawFn) -> tuple[ICSParams, list[ChildSpec], np.ndarr
 def test_children_made_together_equal_children_made_one_by_one(
         batch: tuple[ICSParams, list[ChildSpec], np.ndarray]) -> None:
     params, specs, draws = batch
-    together = make_children(specs, params, draws)
+    together = make_children(Children.of(specs), params, draws)
     for i, spec in enumerate(specs):
         assert Rule(*(int(field[i]) for field in together)) == make_child(spec, params, draws[i])
 
@@ -268,7 +269,7 @@ def test_pairs_draw_what_the_scalar_draws_give(k: int, p_crossover: float) -> No
     of `rng.scalar_uniform` / `rng.scalar_int` (how children were planned one by one)."""
     n = 600
     strength = np.random.default_rng(k).uniform(0, 30, n)
-    nom = Nominations(np.arange(n), np.zeros(n), strength, (Rule(0, 0, 0, 0, 0),) * n,
+    nom = Nominations(np.arange(n), np.zeros(n), strength, np.zeros((n, 5), np.uint64),
                       np.arange(n), np.zeros(n), 0, 0, -1.0, -1, None, 0.0)
     params = ICSParams(k=k, tag_bits=0, effector_bits=2, p_crossover=p_crossover)
     points, strengths = _pairs(nom, params, 5, 17)
@@ -278,6 +279,32 @@ def test_pairs_draw_what_the_scalar_draws_give(k: int, p_crossover: float) -> No
         assert points[j] == point
         assert strengths[j] == (float(strength[2 * j]) + float(strength[2 * j + 1])) / 2
     assert 0 < sum(p > 0 for p in points) <= n // 2
+
+
+@pytest.mark.parametrize("parents, weak", [(600, 602), (600, 300), (7, 9), (0, 3)])
+def test_planned_children_are_the_pairs_one_by_one(parents: int, weak: int) -> None:
+    """`plan_children`'s columns hold, row by row, the child the pairing defines (parents
+    2j and 2j + 1 make children 2j and 2j + 1 at the weakest positions in order, then
+    mutespec's two), as the children were planned one by one before they were arrays."""
+    gen = np.random.default_rng(parents)
+    rules = gen.integers(0, 2**63, (parents, 5), dtype=np.int64).astype(np.uint64)
+    nom = Nominations(np.arange(parents), np.zeros(parents), gen.uniform(0, 30, parents),
+                      rules, np.arange(1000, 1000 + weak), np.zeros(weak), 100, 4, 9.0, 3,
+                      Rule(0b1011, 0b0001, 0b1111, 0, 1), 12.0)
+    params = ICSParams(k=4, tag_bits=0, effector_bits=2, mutespec=True, mutespec_k=1.0)
+    points, strengths = _pairs(nom, params, 5, 17)
+    children = plan_children(nom, params, 5, 17, next_gid=50)
+    n = min(2 * len(points), weak)
+    expected = [ChildSpec(1000 + i, 50 + i, Rule(*rules[i & ~1].tolist()),
+                          Rule(*rules[i | 1].tolist()), int(points[i >> 1]), i % 2 == 1, True,
+                          float(strengths[i >> 1]), -1, 0) for i in range(n)]
+    assert children.specs()[:n] == expected
+    mutespec = children.specs()[n:]
+    assert len(mutespec) == (2 if n + 2 <= weak else 0)
+    for value, spec in enumerate(mutespec):
+        assert (spec.position_gid, spec.child_gid, spec.mutespec_value) == \
+            (1000 + n + value, 50 + n + value, value)
+        assert spec.mutespec_position >= 0 and not spec.mutate
 
 
 def test_selection_keys_weight_by_strength_and_skip_nonpositive() -> None:
@@ -306,7 +333,8 @@ def _nominations_with_variance(max_var: float, mean_sum: float, count: int,
                                rule: str) -> Nominations:
     r = parse_rule(rule, 4)
     empty_i, empty_f = np.zeros(0, np.int64), np.zeros(0)
-    return Nominations(empty_i, empty_f, empty_f, (), np.arange(4, dtype=np.int64), np.zeros(4),
+    return Nominations(empty_i, empty_f, empty_f, np.zeros((0, 5), np.uint64),
+                       np.arange(4, dtype=np.int64), np.zeros(4),
                        round(mean_sum * FIXED_POINT_SCALE), count, max_var, 7, r, 12.0)
 
 

@@ -31,7 +31,9 @@ from alecsys_net.experiments.spec import parse_experiment
 from alecsys_net.fleet import layout, wire
 from alecsys_net.fleet.recovery import decode_checkpoint_doc
 from alecsys_net.ics.exchange import (
+    NO_CHILDREN,
     Candidate,
+    Children,
     ChildSpec,
     Credit,
     CycleDown,
@@ -72,7 +74,7 @@ def _valid_messages() -> list[bytes]:
     """Real encodings of the engine's messages: mutated, they are the nastiest input."""
     rule = Rule(1, 1, 0, 0, 1)
     down = CycleDown(7, (5, 9), Credit(6, [1, 2], [0.5, -1.0], [True, False]),
-                     (ChildSpec(3, 21, rule, rule, 2, False, True, 4.0, 1, 0),))
+                     Children.of([ChildSpec(3, 21, rule, rule, 2, False, True, 4.0, 1, 0)]))
     msgs: list[Any] = [wire.CycleMsg(1, down), wire.ProbeMsg(2),
                        wire.GatherMsg(3, 100), wire.CheckpointMsg(4, 7, 100),
                        wire.RollbackMsg(5, 7), wire.AckMsg(5, 1, 7, 20, ""),
@@ -93,15 +95,16 @@ def _fixed_layout_messages() -> list[bytes]:
     """The messages of the fixed binary layout (alecsys_net/fleet/layout.py)."""
     rule = Rule(1, 1, 0, 0, 1)
     down = CycleDown(7, (5, 9), Credit(6, [1, 2], [0.5, -1.0], [True, False]),
-                     (ChildSpec(3, 21, rule, rule, 2, False, True, 4.0, 1, 0),))
-    msgs: list[Any] = [wire.CycleMsg(1, down), wire.CycleMsg(2, CycleDown(8, (1,), None, ())),
+                     Children.of([ChildSpec(3, 21, rule, rule, 2, False, True, 4.0, 1, 0)]))
+    msgs: list[Any] = [wire.CycleMsg(1, down),
+                       wire.CycleMsg(2, CycleDown(8, (1,), None, NO_CHILDREN)),
                        wire.UpMsg(1, CycleUp(7, [Candidate(1.0, 2, 0.5, 1, 9)],
                                              SliceStats(10, 3, 20), Weakest(2.5, 4)), 5,
                                   [(0, 5)], 0),
                        wire.NominationsMsg(1, Nominations(
                            np.array([4, 5]), np.array([-0.5, -0.7]), np.array([9.0, 8.0]),
-                           (rule, rule), np.array([1]), np.array([0.1]), 10, 2, 3.0, 4, rule,
-                           9.0), 0)]
+                           np.array([rule, rule], np.uint64), np.array([1]), np.array([0.1]),
+                           10, 2, 3.0, 4, rule, 9.0), 0)]
     out = [layout.encode_fleet(m) for m in msgs]
     assert all(b[0] == layout.MAGIC for b in out)
     return out

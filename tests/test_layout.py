@@ -16,7 +16,9 @@ from alecsys_net.fleet import layout
 from alecsys_net.fleet.layout import LAYOUT_VERSION, decode_fleet, encode_fleet
 from alecsys_net.fleet.wire import DOWN_TYPES, UP_TYPES, CycleMsg, NominationsMsg, ProbeMsg, UpMsg
 from alecsys_net.ics.exchange import (
+    NO_CHILDREN,
     Candidate,
+    Children,
     ChildSpec,
     Credit,
     CycleDown,
@@ -32,8 +34,8 @@ I64 = st.integers(-(2**63), 2**63 - 1)
 U64 = st.integers(0, 2**64 - 1)
 F64 = st.floats(allow_nan=False)
 RULES = st.builds(Rule, U64, U64, U64, U64, U64)
-CHILDREN = st.builds(ChildSpec, I64, I64, RULES, RULES, I64, st.booleans(), st.booleans(), F64,
-                     I64, I64)
+CHILD_SPECS = st.builds(ChildSpec, I64, I64, RULES, RULES, I64, st.booleans(), st.booleans(),
+                        F64, I64, I64)
 
 
 @st.composite
@@ -46,8 +48,9 @@ def credits(draw: st.DrawFn) -> Credit | None:
                   draw(st.lists(st.booleans(), min_size=n, max_size=n)))
 
 
+CHILDREN = st.lists(CHILD_SPECS, max_size=3).map(Children.of)
 CYCLES = st.builds(CycleMsg, I64, st.builds(CycleDown, I64, st.lists(U64, max_size=5).map(tuple),
-                                            credits(), st.lists(CHILDREN, max_size=3).map(tuple)))
+                                            credits(), CHILDREN))
 CANDIDATES = st.builds(Candidate, F64, I64, F64, I64, U64)
 UPS = st.builds(UpMsg, I64, st.builds(CycleUp, I64, st.lists(CANDIDATES, max_size=4),
                                       st.builds(SliceStats, I64, I64, I64),
@@ -64,7 +67,7 @@ def nominations_msgs(draw: st.DrawFn) -> NominationsMsg:
 
     nominations = Nominations(
         array(I64, n, np.int64), array(F64, n, np.float64), array(F64, n, np.float64),
-        tuple(draw(st.lists(RULES, min_size=n, max_size=n))), array(I64, w, np.int64),
+        array(RULES, n, np.uint64).reshape(n, 5), array(I64, w, np.int64),
         array(F64, w, np.float64), draw(I64), draw(I64), draw(F64), draw(I64),
         draw(st.none() | RULES), draw(F64))
     return NominationsMsg(draw(I64), nominations, draw(I64))
@@ -118,18 +121,19 @@ def test_nominations_round_trip_to_the_codecs_values(msg: NominationsMsg) -> Non
 
 def test_float_bits_survive() -> None:
     odd = [-0.0, 5e-324, float("inf"), np.nextafter(1.0, 2.0).item(), float("nan")]
-    msg = CycleMsg(1, CycleDown(2, (1,), Credit(1, [1] * 5, odd, [True] * 5), ()))
+    msg = CycleMsg(1, CycleDown(2, (1,), Credit(1, [1] * 5, odd, [True] * 5), NO_CHILDREN))
     got = decode_fleet(encode_fleet(msg), DOWN_TYPES)
     assert got.down.credit is not None
     assert struct.pack("<5d", *got.down.credit.delta) == struct.pack("<5d", *odd)
 
 
 @pytest.mark.parametrize("msg", [
-    CycleMsg(1, CycleDown(2, (-1,), None, ())),            # a message below 0
-    CycleMsg(1, CycleDown(2, (1,), Credit(1, [2**63], [0.5], [True]), ())),  # gid > int64
+    CycleMsg(1, CycleDown(2, (-1,), None, NO_CHILDREN)),            # a message below 0
+    CycleMsg(1, CycleDown(2, (1,), Credit(1, [2**63], [0.5], [True]), NO_CHILDREN)),  # gid > int64
     UpMsg(1, CycleUp(2, [Candidate(1.0, 1, 1.0, 1, -1)], SliceStats(1, 1, 1)), 0, [], 0),
     UpMsg(1, CycleUp(2, [], SliceStats(2**63, 1, 1)), 0, [], 0),
-    NominationsMsg(1, Nominations(np.zeros(0, np.int64), np.zeros(0), np.zeros(0), (),
+    NominationsMsg(1, Nominations(np.zeros(0, np.int64), np.zeros(0), np.zeros(0),
+                                  np.zeros((0, 5), np.uint64),
                                   np.zeros(0, np.int64), np.zeros(0), 2**63, 0, 0.0, -1, None,
                                   0.0), 0),  # a sum beyond int64
 ])
@@ -143,12 +147,12 @@ def test_other_messages_and_the_codec_switch(monkeypatch: pytest.MonkeyPatch) ->
     assert encode_fleet(ProbeMsg(3)) == encode(ProbeMsg(3))
     assert decode_fleet(encode(ProbeMsg(3)), DOWN_TYPES) == ProbeMsg(3)
     monkeypatch.setattr(layout, "FIXED", False)
-    msg = CycleMsg(1, CycleDown(2, (1,), None, ()))
+    msg = CycleMsg(1, CycleDown(2, (1,), None, NO_CHILDREN))
     assert encode_fleet(msg) == encode(msg)
 
 
 def test_a_codec_only_reader_refuses_the_layout_by_name() -> None:
-    data = encode_fleet(CycleMsg(1, CycleDown(2, (1,), None, ())))
+    data = encode_fleet(CycleMsg(1, CycleDown(2, (1,), None, NO_CHILDREN)))
     with pytest.raises(DecodeError, match="malformed msgpack"):
         decode(data, DOWN_TYPES)
 
@@ -157,8 +161,9 @@ def _cycle_bytes() -> bytes:
     rule = Rule(1, 1, 0, 0, 1)
     return encode_fleet(CycleMsg(1, CycleDown(7, (5, 9), Credit(6, [1, 2], [0.5, -1.0],
                                                                 [True, False]),
-                                              (ChildSpec(3, 21, rule, rule, 2, False, True,
-                                                         4.0, 1, 0),))))
+                                              Children.of([ChildSpec(3, 21, rule, rule, 2,
+                                                                     False, True, 4.0, 1,
+                                                                     0)]))))
 
 
 def _up_bytes() -> bytes:
@@ -173,7 +178,8 @@ def _poke(data: bytes, at: int, value: int) -> bytes:
 def _nominations_bytes() -> bytes:
     rule = Rule(1, 1, 0, 0, 1)
     return encode_fleet(NominationsMsg(1, Nominations(
-        np.array([4, 5]), np.array([-0.5, -0.7]), np.array([9.0, 8.0]), (rule, rule),
+        np.array([4, 5]), np.array([-0.5, -0.7]), np.array([9.0, 8.0]),
+        np.array([rule, rule], np.uint64),
         np.array([1]), np.array([0.1]), 10, 2, 3.0, 4, rule, 9.0), 0))
 
 

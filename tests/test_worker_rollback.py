@@ -20,7 +20,7 @@ from alecsys_net.fleet.wire import (
     UpMsg,
     population_from_wire,
 )
-from alecsys_net.ics.exchange import Credit, CycleDown
+from alecsys_net.ics.exchange import NO_CHILDREN, Credit, CycleDown
 from alecsys_net.ics.multiplexer import mux_params
 from alecsys_net.ics.population import Population
 from alecsys_net.net.codec import decode, encode
@@ -45,7 +45,7 @@ class Coordinator:
 
     def cycle(self, seq: int, delta: float) -> None:
         """A cycle whose credit changes rule 0's strength (so every cycle shows)."""
-        down = CycleDown(seq, (0,), Credit(seq, [0], [delta], [False]), ())
+        down = CycleDown(seq, (0,), Credit(seq, [0], [delta], [False]), NO_CHILDREN)
         self.t.publish(KEYS.down_roots, encode(CycleMsg(seq, down)))
         s = self.up.recv(timeout=5)
         assert s is not None and decode_fleet(s.payload, (UpMsg,)).seq == seq
@@ -94,7 +94,7 @@ def test_rollback_restores_the_checkpoint_and_nothing_replays() -> None:
         assert c.slice(6).sha256() == checkpointed
         # a down message sent before the rollback, arriving late, is stale: dropped
         c.t.publish(KEYS.down_roots, encode(CycleMsg(3, CycleDown(
-            3, (0,), Credit(3, [0], [1.5], [False]), ()))))
+            3, (0,), Credit(3, [0], [1.5], [False]), NO_CHILDREN))))
         assert c.slice(7).sha256() == checkpointed
         c.cycle(8, 2.5)
         after = c.slice(9).sha256()

@@ -58,8 +58,9 @@ import numpy as np
 
 from alecsys_net.fleet.wire import CycleMsg, NominationsMsg, UpMsg
 from alecsys_net.ics.exchange import (
+    NO_CHILDREN,
     Candidate,
-    ChildSpec,
+    Children,
     Credit,
     CycleDown,
     CycleUp,
@@ -67,7 +68,7 @@ from alecsys_net.ics.exchange import (
     SliceStats,
     Weakest,
 )
-from alecsys_net.ics.notation import Rule, rule_matrix
+from alecsys_net.ics.notation import Rule
 from alecsys_net.net.codec import DEFAULT_MAX_SIZE, DecodeError, decode, encode
 
 __all__ = ["LAYOUT_ENV", "LAYOUT_VERSION", "MAGIC", "decode_fleet", "encode_fleet", "use_layout"]
@@ -100,8 +101,8 @@ CHILD = np.dtype([("position_gid", "<i8"), ("child_gid", "<i8"), ("parent_a", "<
                   ("parent_b", "<u8", (5,)), ("crossover_point", "<i8"), ("second", "u1"),
                   ("mutate", "u1"), ("strength", "<f8"), ("mutespec_position", "<i8"),
                   ("mutespec_value", "<i8")])
-"""One ChildSpec; `parent_a`/`parent_b` are a Rule's five masks."""
-_CHILD_FIELDS = ChildSpec._fields
+"""One child (a row of `Children`); `parent_a`/`parent_b` are a rule's five masks."""
+_CHILD_FIELDS = Children._fields
 _CANDIDATE = "dqdqQ"
 """One auction Candidate: eff_bid, gid, bid, action, matched."""
 _CANDIDATE_SIZE = struct.calcsize("<" + _CANDIDATE)
@@ -146,18 +147,18 @@ def _encode_cycle(msg: CycleMsg) -> bytes:
             raise ValueError("credit lists differ in length")
         values += [*credit.gid, *credit.delta, *map(_bit, credit.winner)]
     out = _CYCLE.pack(MAGIC, _KIND_CYCLE, LAYOUT_VERSION, flags, msg.seq, down.cycle,
-                      credit_cycle, len(down.messages), n_credit, len(down.children)) \
+                      credit_cycle, len(down.messages), n_credit, down.children.size) \
         + struct.pack(_cycle_body(len(down.messages), n_credit), *values)
-    if down.children:
+    if down.children.size:
         out += _children_bytes(down.children)
     return out
 
 
-def _children_bytes(children: tuple[ChildSpec, ...]) -> bytes:
-    """The CHILD records, filled a field at a time (a GA round at 10^6 rules has 200,000)."""
-    out = np.empty(len(children), dtype=CHILD)
-    for name, column in zip(_CHILD_FIELDS, zip(*children, strict=True), strict=True):
-        out[name] = rule_matrix(column) if name.startswith("parent_") else column
+def _children_bytes(children: Children) -> bytes:
+    """The CHILD records, filled a column at a time (a GA round at 10^6 rules has 200,000)."""
+    out = np.empty(children.size, dtype=CHILD)
+    for name, column in zip(_CHILD_FIELDS, children, strict=True):
+        out[name] = column
     return out.tobytes()
 
 
@@ -185,7 +186,8 @@ def _encode_nominations(msg: NominationsMsg) -> bytes:
     nom = msg.nominations
     flags, extra = 0, b""
     if nom.max_variance_rule is not None:
-        flags, extra = _FLAG_MAX_VARIANCE_RULE, _rules_bytes([nom.max_variance_rule])
+        rule = np.array(nom.max_variance_rule, np.uint64)  # OverflowError beyond 64 bits
+        flags, extra = _FLAG_MAX_VARIANCE_RULE, _rules_bytes(rule)
     head = _NOMINATIONS.pack(MAGIC, _KIND_NOMINATIONS, LAYOUT_VERSION, flags, msg.seq,
                              len(nom.parent_gid), len(nom.weak_gid), nom.variance_sum_fx,
                              nom.variance_count, nom.max_variance, nom.max_variance_gid,
@@ -193,6 +195,8 @@ def _encode_nominations(msg: NominationsMsg) -> bytes:
     arrays = [_exact(nom.parent_gid, "<i8"), _exact(nom.parent_key, "<f8"),
               _exact(nom.parent_strength, "<f8")]
     tail = [_exact(nom.weak_gid, "<i8"), _exact(nom.weak_strength, "<f8")]
+    if nom.parent_rules.shape != (len(nom.parent_gid), 5):
+        raise ValueError("parent_rules is not one row of 5 masks per parent")
     return b"".join([head, *arrays, _rules_bytes(nom.parent_rules), *tail, extra])
 
 
@@ -204,9 +208,9 @@ def _exact(values: np.ndarray, dtype: str) -> bytes:
     return out.tobytes()
 
 
-def _rules_bytes(rules: tuple[Rule, ...] | list[Rule]) -> bytes:
-    """Rules as u64[n, 5] (OverflowError beyond 64 bits: the codec then carries them)."""
-    return rule_matrix(rules).astype("<u8", copy=False).tobytes()
+def _rules_bytes(rules: np.ndarray) -> bytes:
+    """Rule rows as u64 (ValueError for a mask beyond 64 bits: the codec then carries them)."""
+    return _exact(rules, "<u8")
 
 
 _ENCODERS: dict[type, Any] = {CycleMsg: _encode_cycle, UpMsg: _encode_up,
@@ -254,6 +258,17 @@ def _check_size(raw: bytes, need: int) -> None:
         raise _Bad(f"payload has {len(raw)} bytes, its header needs {need}")
 
 
+def _header(raw: bytes, head: struct.Struct, known_flags: int) -> tuple[Any, ...]:
+    """A kind's header fields, refusing a payload shorter than the header and unknown flags
+    (field 3)."""
+    if len(raw) < head.size:
+        _check_size(raw, head.size)
+    fields = head.unpack_from(raw)
+    if fields[3] & ~known_flags:
+        raise _Bad(f"unknown flags 0x{fields[3]:02x}")
+    return fields
+
+
 def _bools(raw: bytes, at: int, count: int, what: str) -> list[bool]:
     bits = raw[at:at + count]
     if bits.translate(None, b"\x00\x01"):
@@ -262,11 +277,8 @@ def _bools(raw: bytes, at: int, count: int, what: str) -> list[bool]:
 
 
 def _decode_cycle(raw: bytes) -> CycleMsg:
-    if len(raw) < _CYCLE.size:
-        _check_size(raw, _CYCLE.size)
-    _, _, _, flags, seq, cycle, credit_cycle, n_msg, n_credit, n_child = _CYCLE.unpack_from(raw)
-    if flags & ~_FLAG_CREDIT:
-        raise _Bad(f"unknown flags 0x{flags:02x}")
+    _, _, _, flags, seq, cycle, credit_cycle, n_msg, n_credit, n_child = _header(
+        raw, _CYCLE, _FLAG_CREDIT)
     if not flags & _FLAG_CREDIT and (credit_cycle or n_credit):
         raise _Bad("credit fields set without the credit flag")
     at = _CYCLE.size
@@ -278,30 +290,24 @@ def _decode_cycle(raw: bytes) -> CycleMsg:
         winner = _bools(raw, at + body - n_credit, n_credit, "credit.winner")
         credit = Credit(credit_cycle, list(values[n_msg:n_msg + n_credit]),
                         list(values[n_msg + n_credit:]), winner)
-    children: tuple[ChildSpec, ...] = ()
+    children = NO_CHILDREN
     if n_child:
         children = _children(np.frombuffer(raw, CHILD, n_child, at + body))
     return CycleMsg(seq, CycleDown(cycle, values[:n_msg], credit, children))
 
 
-def _children(a: np.ndarray) -> tuple[ChildSpec, ...]:
+def _children(a: np.ndarray) -> Children:
     for flag in ("second", "mutate"):
         if a[flag].max() > 1:
             raise _Bad(f"children.{flag} holds bytes other than 0 and 1")
-    columns: list[Any] = [map(Rule, *a[f].T.tolist()) if f.startswith("parent_") else
-                          a[f].tolist() for f in _CHILD_FIELDS]
-    columns[5] = [s == 1 for s in columns[5]]
-    columns[6] = [m == 1 for m in columns[6]]
-    return tuple(map(ChildSpec, *columns))
+    return Children(*(a[name] == 1 if name in ("second", "mutate") else
+                      a[name].astype(a.dtype[name].base.newbyteorder("="))
+                      for name in _CHILD_FIELDS))
 
 
 def _decode_up(raw: bytes) -> UpMsg:
-    if len(raw) < _UP.size:
-        _check_size(raw, _UP.size)
     (_, _, _, flags, seq, cycle, energy_fx, active, size, worst, bad, n_cand,
-     n_each) = _UP.unpack_from(raw)
-    if flags & ~_FLAG_WEAKEST:
-        raise _Bad(f"unknown flags 0x{flags:02x}")
+     n_each) = _header(raw, _UP, _FLAG_WEAKEST)
     trailer = _WEAKEST if flags & _FLAG_WEAKEST else ""
     at = _UP.size
     _check_size(raw, at + _CANDIDATE_SIZE * n_cand + 16 * n_each + 8 * len(trailer))
@@ -315,12 +321,8 @@ def _decode_up(raw: bytes) -> UpMsg:
 
 
 def _decode_nominations(raw: bytes) -> NominationsMsg:
-    if len(raw) < _NOMINATIONS.size:
-        _check_size(raw, _NOMINATIONS.size)
     (_, _, _, flags, seq, n, w, var_sum, var_count, max_var, max_gid, max_strength,
-     bad) = _NOMINATIONS.unpack_from(raw)
-    if flags & ~_FLAG_MAX_VARIANCE_RULE:
-        raise _Bad(f"unknown flags 0x{flags:02x}")
+     bad) = _header(raw, _NOMINATIONS, _FLAG_MAX_VARIANCE_RULE)
     has_rule = bool(flags & _FLAG_MAX_VARIANCE_RULE)
     _check_size(raw, _NOMINATIONS.size + 64 * n + 16 * w + 40 * has_rule)
     at = _NOMINATIONS.size
@@ -332,7 +334,7 @@ def _decode_nominations(raw: bytes) -> NominationsMsg:
         return out
 
     parent_gid, parent_key, parent_strength = take("<i8", n), take("<f8", n), take("<f8", n)
-    parent_rules = tuple(map(Rule, *take("<u8", 5 * n).reshape(n, 5).T.tolist()))
+    parent_rules = take("<u8", 5 * n).reshape(n, 5)
     weak_gid, weak_strength = take("<i8", w), take("<f8", w)
     max_rule = Rule(*take("<u8", 5).tolist()) if has_rule else None
     nominations = Nominations(parent_gid, parent_key, parent_strength, parent_rules, weak_gid,

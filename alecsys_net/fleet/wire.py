@@ -1,7 +1,7 @@
 """The wire messages between a coordinator and its CF workers.
 
 The messages carry the exchange NamedTuples themselves (CycleDown, CycleUp, NominateRequest,
-Nominations, and the Rule, Candidate, Credit and ChildSpec inside them): the codec sends a
+Nominations, and the Rule, Candidate, Credit and Children inside them): the codec sends a
 NamedTuple as the fixed array of its fields and decodes it back to the same class, so there
 are no wire twins and no converters.  Each union of messages is declared once; the tuples that
 ``decode`` takes are its ``get_args``.
@@ -21,14 +21,21 @@ from typing import get_args
 
 import numpy as np
 
-from alecsys_net.ics.exchange import Credit, CycleDown, CycleUp, NominateRequest, Nominations
+from alecsys_net.ics.exchange import (
+    Children,
+    Credit,
+    CycleDown,
+    CycleUp,
+    NominateRequest,
+    Nominations,
+)
 from alecsys_net.ics.population import Population
 from alecsys_net.net.codec import BoolArray, Float64Array, Int64Array, UInt64Array, message
 
-WIRE_VERSION = 4
+WIRE_VERSION = 5
 """Schema version of every message below; bump it when any of them changes (3: the exchange
 NamedTuples travel as fixed arrays inside the messages, no wire twins; 4: CycleUp carries
-the weakest rule)."""
+the weakest rule; 5: children and nominated rules travel as arrays)."""
 
 
 # --- down: coordinator -> root -> ... -> leaves --------------------------------------------
@@ -44,6 +51,7 @@ class CycleMsg:
 
     def __post_init__(self) -> None:
         _check_credit(self.down.credit)
+        _check_children(self.down.children)
 
 
 @message("alecsys.cf.nominate", version=WIRE_VERSION)
@@ -125,6 +133,8 @@ class NominationsMsg:
         if not len(n.parent_gid) == len(n.parent_key) == len(n.parent_strength) \
                 == len(n.parent_rules):
             raise ValueError("nomination arrays differ in length")
+        if n.parent_rules.shape != (len(n.parent_gid), 5):
+            raise ValueError("parent_rules must hold one row of 5 masks per parent")
         if len(n.weak_gid) != len(n.weak_strength):
             raise ValueError("weak-rule arrays differ in length")
 
@@ -216,6 +226,15 @@ CONTROL_TYPES: tuple[type, ...] = get_args(ControlMsg)
 
 
 # --- conversions ----------------------------------------------------------------------------
+
+
+def _check_children(children: Children) -> None:
+    """The children's columns are parallel: 1-d, one entry per child, the parents n x 5."""
+    n = children.size
+    for name, column in zip(Children._fields, children, strict=True):
+        shape = (n, 5) if name.startswith("parent_") else (n,)
+        if column.shape != shape:
+            raise ValueError(f"children.{name} has shape {column.shape}, expected {shape}")
 
 
 def _check_credit(credit: Credit | None) -> None:

@@ -15,7 +15,7 @@ from alecsys_net.ics.exchange import (
     STANDBY_PENALTY,
     Candidate,
     Candidates,
-    ChildSpec,
+    Children,
     Credit,
     CycleDown,
     CycleUp,
@@ -84,7 +84,7 @@ class CFSlice:
         """Apply what the broadcast carries, then match its message list (one round trip)."""
         if down.credit is not None:
             self.apply_credit(down.credit)
-        if down.children:
+        if down.children.size:
             self.apply_children(down.children, down.cycle)
         stats = self.stats()
         if not down.messages:  # a flush: apply pending credit and children, match nothing
@@ -446,23 +446,26 @@ class CFSlice:
         return np.rint(values * FIXED_POINT_SCALE).astype(np.int64)
 
     # -- GA --------------------------------------------------------------------------------
-    def apply_children(self, children: tuple[ChildSpec, ...], cycle: int) -> None:
+    def apply_children(self, children: Children, cycle: int) -> None:
         """GA step 5: overwrite the replaced positions this slice holds with new rules."""
-        mine = [spec for spec in children if spec.position_gid in self.row_of]
-        if not mine:
+        row_of = self.row_of
+        positions = children.position_gid.tolist()
+        here = [i for i, gid in enumerate(positions) if gid in row_of]
+        if not here:
             return
+        mine = children if len(here) == len(positions) else children.take(np.array(here))
         pop, p = self.pop, self.params
-        if any(spec.mutate for spec in mine):
-            draws = mutation_draws(self.seed, cycle, [spec.child_gid for spec in mine], p.k)
+        if mine.mutate.any():
+            draws = mutation_draws(self.seed, cycle, mine.child_gid, p.k)
         else:  # covering or mutespec children only: nothing to draw
-            draws = np.zeros((len(mine), 6 * p.k))
-        rows = np.array([self.row_of.pop(spec.position_gid) for spec in mine], dtype=np.intp)
-        gids = [spec.child_gid for spec in mine]
+            draws = np.zeros((mine.size, 6 * p.k))
+        rows = np.array([row_of.pop(positions[i]) for i in here], dtype=np.intp)
+        gids = mine.child_gid
         pop.care1[rows], pop.value1[rows], pop.care2[rows], pop.value2[rows], pop.action[rows] = \
             make_children(mine, p, draws)
         pop.gid[rows] = gids
-        pop.strength[rows] = [spec.strength for spec in mine]
-        self.row_of.update(zip(gids, rows.tolist(), strict=True))
+        pop.strength[rows] = mine.strength
+        row_of.update(zip(gids.tolist(), rows.tolist(), strict=True))
         for narrow, wide in zip(self._conditions, self._population_conditions(), strict=True):
             narrow[rows] = wide[rows]
         for name in ("wins", "var_n", "var_mean", "var_m2"):

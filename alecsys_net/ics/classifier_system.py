@@ -19,8 +19,10 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from alecsys_net.ics.exchange import (
+    NO_CHILDREN,
     NO_POSTER,
     Candidates,
+    Children,
     ChildSpec,
     Credit,
     CycleDown,
@@ -84,7 +86,7 @@ class CoordinatorState:
     carried: list[tuple[int, int]] = field(default_factory=list)
     """(message, poster gid) posted by last cycle's winners, best first."""
     pending_credit: Credit | None = None
-    pending_children: tuple[ChildSpec, ...] = ()
+    pending_children: Children = NO_CHILDREN
     energy_history: list[int] = field(default_factory=list)
     """The detector's window; filled in by `ClassifierSystem.snapshot()`."""
     ga_rounds: int = 0
@@ -134,7 +136,7 @@ class ClassifierSystem:
         self._ml_posters = [NO_POSTER] * len(detector_messages) + [g for _, g in internal]
         self._previous_winners = sorted({g for _, g in st.carried})
         down = CycleDown(st.cycle, messages, st.pending_credit, st.pending_children)
-        st.pending_credit, st.pending_children = None, ()
+        st.pending_credit, st.pending_children = None, NO_CHILDREN
         up = self.backend.cycle(down)
         self._weakest = up.weakest
         self._observe(up.stats)
@@ -250,15 +252,15 @@ class ClassifierSystem:
         children = plan_children(nominations, p if ga else self._params_without_mutespec,
                                  self.seed, st.cycle, st.next_gid)
         if cover_message is not None:
-            taken = {c.position_gid for c in children}
-            position = next(int(g) for g in nominations.weak_gid if int(g) not in taken)
-            children.append(self._cover_child(cover_message, position,
-                                              st.next_gid + len(children)))
-        st.next_gid += len(children)
-        st.pending_children = tuple(children)
+            taken = set(children.position_gid.tolist())
+            position = next(g for g in nominations.weak_gid.tolist() if g not in taken)
+            cover = self._cover_child(cover_message, position, st.next_gid + children.size)
+            children = Children.concat([children, Children.of([cover])])
+        st.next_gid += children.size
+        st.pending_children = children
         if ga:
             st.ga_rounds += 1
-            st.mutespec_rounds += any(c.mutespec_position >= 0 for c in children)
+            st.mutespec_rounds += bool((children.mutespec_position >= 0).any())
             st.last_ga_cycle = st.cycle
             self.detector.restart()
 
@@ -269,8 +271,8 @@ class ClassifierSystem:
         been applied in the nomination round."""
         st = self.state
         st.pending_credit = credit
-        st.pending_children = (self._cover_child(self._detector[0], weakest.gid,
-                                                 st.next_gid),)
+        st.pending_children = Children.of([self._cover_child(self._detector[0], weakest.gid,
+                                                             st.next_gid)])
         st.next_gid += 1
 
     def _cover_child(self, message: int, position: int, gid: int) -> ChildSpec:
@@ -295,9 +297,9 @@ class ClassifierSystem:
         """Apply pending credit and GA children now (before gathering or saving); the run
         continues exactly as if it had not been flushed."""
         st = self.state
-        if st.pending_credit is not None or st.pending_children:
+        if st.pending_credit is not None or st.pending_children.size:
             self.backend.cycle(CycleDown(st.cycle, (), st.pending_credit, st.pending_children))
-            st.pending_credit, st.pending_children = None, ()
+            st.pending_credit, st.pending_children = None, NO_CHILDREN
 
     def population(self, flush: bool = True) -> Population:
         """The whole population, gathered after a flush; ``flush=False`` gathers it as the

@@ -8,10 +8,13 @@ sums), so any reduction tree gives the same result (docs/design.md section 3).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
+import numpy as np
+
 from alecsys_net.ics.notation import Rule
-from alecsys_net.ics.population import F64, I64
+from alecsys_net.ics.population import BOOL, F64, I64, U64
 
 NO_POSTER = -1
 """Poster id of a detector message: nobody is paid for it."""
@@ -135,13 +138,71 @@ class ChildSpec(NamedTuple):
     mutespec_value: int
 
 
+class Children(NamedTuple):
+    """A round's GA, mutespec and covering children as columns: `ChildSpec`'s fields, one
+    row per child, the parents as u64[n, 5] rule rows (care1, value1, care2, value2,
+    action).  A GA round at 10^6 rules makes 200,000 children; as Python objects they took
+    seconds to build, send and read at every process, as arrays milliseconds."""
+
+    position_gid: I64
+    child_gid: I64
+    parent_a: U64
+    parent_b: U64
+    crossover_point: I64
+    second: BOOL
+    mutate: BOOL
+    strength: F64
+    mutespec_position: I64
+    mutespec_value: I64
+
+    @property
+    def size(self) -> int:
+        """How many children (``len`` is the tuple's: its ten columns)."""
+        return len(self.position_gid)
+
+    @classmethod
+    def of(cls, specs: Sequence[ChildSpec]) -> Children:
+        """The columns of a few specs (a covering child, mutespec's pair, tests)."""
+        if not specs:
+            return NO_CHILDREN
+        return cls(*(np.array(column, dtype=dtype) for column, dtype
+                     in zip(zip(*specs, strict=True), _CHILD_DTYPES, strict=True)))
+
+    def spec(self, i: int) -> ChildSpec:
+        """Row ``i`` as a ChildSpec (one by one: mutespec children, tests)."""
+        return ChildSpec(int(self.position_gid[i]), int(self.child_gid[i]),
+                         Rule(*self.parent_a[i].tolist()), Rule(*self.parent_b[i].tolist()),
+                         int(self.crossover_point[i]), bool(self.second[i]),
+                         bool(self.mutate[i]), float(self.strength[i]),
+                         int(self.mutespec_position[i]), int(self.mutespec_value[i]))
+
+    def specs(self) -> list[ChildSpec]:
+        return [self.spec(i) for i in range(self.size)]
+
+    def take(self, index: np.ndarray) -> Children:
+        return Children._make(column[index] for column in self)
+
+    @staticmethod
+    def concat(parts: Sequence[Children]) -> Children:
+        return Children._make(np.concatenate(columns) for columns in zip(*parts, strict=True))
+
+
+_CHILD_DTYPES = (np.int64, np.int64, np.uint64, np.uint64, np.int64, np.bool_, np.bool_,
+                 np.float64, np.int64, np.int64)
+NO_CHILDREN = Children._make(np.zeros((0, 5) if d is np.uint64 else 0, dtype=d)
+                             for d in _CHILD_DTYPES)
+"""A broadcast without children."""
+for _column in NO_CHILDREN:
+    _column.setflags(write=False)
+
+
 class CycleDown(NamedTuple):
     """One cycle's broadcast: the message list, plus what to apply before matching it."""
 
     cycle: int
     messages: tuple[int, ...]
     credit: Credit | None
-    children: tuple[ChildSpec, ...]
+    children: Children
 
 
 class Nominations(NamedTuple):
@@ -151,7 +212,8 @@ class Nominations(NamedTuple):
     parent_key: F64
     """Efraimidis-Spirakis key log(u)/strength: the top keys are a weighted sample."""
     parent_strength: F64
-    parent_rules: tuple[Rule, ...]
+    parent_rules: U64
+    """u64[n, 5]: the parents' rules as rows (care1, value1, care2, value2, action)."""
     weak_gid: I64
     """Replacement positions: weakest first (strength asc, gid asc)."""
     weak_strength: F64

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from alecsys_net.ics import rng
-from alecsys_net.ics.exchange import ChildSpec, Nominations
-from alecsys_net.ics.notation import Rule, rule_matrix
+from alecsys_net.ics.exchange import Children, ChildSpec, Nominations
+from alecsys_net.ics.notation import Rule
 from alecsys_net.ics.params import ICSParams
 from alecsys_net.ics.population import F64, I64, Population, fixed_point_sum, from_fixed_point
 
@@ -62,7 +62,7 @@ def crossover(a: Rule, b: Rule, point: int, k: int) -> tuple[Rule, Rule]:
     return first, other
 
 
-def mutation_draws(seed: int, cycle: int, child_gids: list[int], k: int) -> np.ndarray:
+def mutation_draws(seed: int, cycle: int, child_gids: list[int] | I64, k: int) -> np.ndarray:
     """(children, 6k) uniforms: columns 0..3k-1 decide whether a symbol mutates, 3k..6k-1 what
     it becomes.  Row i depends only on child i's gid, so batching changes nothing."""
     key = rng.base_key(seed, rng.Stream.MUTATION, cycle)
@@ -101,7 +101,7 @@ def make_child(spec: ChildSpec, params: ICSParams, draws: np.ndarray) -> Rule:
     return mutate(child, params.p_mutation, draws, k) if spec.mutate else child
 
 
-def make_children(specs: list[ChildSpec], params: ICSParams,
+def make_children(children: Children, params: ICSParams,
                   draws: np.ndarray) -> tuple[np.ndarray, ...]:
     """The rules `make_child` makes, for many children at once: (care1, value1, care2, value2,
     action) as uint64 arrays, computed on the bit masks of all children together (a GA round
@@ -109,22 +109,20 @@ def make_children(specs: list[ChildSpec], params: ICSParams,
     at most two a round, go one by one."""
     k = params.k
     full = np.uint64((1 << k) - 1)
-    a = rule_matrix([spec.parent_a for spec in specs])
-    b = rule_matrix([spec.parent_b for spec in specs])
-    point = np.array([spec.crossover_point for spec in specs], dtype=np.int64)
-    second = np.array([spec.second for spec in specs], dtype=bool)[:, None]
+    a, b = children.parent_a, children.parent_b
+    point = children.crossover_point
+    second = children.second[:, None]
     heads = [_top_bits_array(point - offset, k) for offset in (0, k, 2 * k)]
     field_heads = np.stack([heads[0], heads[0], heads[1], heads[1], heads[2]], axis=1)
     first = (a & field_heads) | (b & (full ^ field_heads))
     other = (b & field_heads) | (a & (full ^ field_heads))
     crossed = (point > 0)[:, None]
     child = np.where(crossed, np.where(second, other, first), np.where(second, b, a))
-    mutating = np.array([spec.mutate for spec in specs], dtype=bool)
+    mutating = children.mutate
     if mutating.any():
         _mutate_masks(child, mutating, params.p_mutation, draws, k)
-    for i, spec in enumerate(specs):
-        if spec.mutespec_position >= 0:
-            child[i] = make_child(spec, params, draws[i])
+    for i in np.flatnonzero(children.mutespec_position >= 0).tolist():
+        child[i] = make_child(children.spec(i), params, draws[i])
     return tuple(child[:, j] for j in range(5))
 
 
@@ -179,9 +177,9 @@ def rule_at(pop: Population, row: int) -> Rule:
                 int(pop.value2[row]), int(pop.action[row]))
 
 
-def rules_at(pop: Population, rows: np.ndarray) -> tuple[Rule, ...]:
-    """`rule_at` for many rows: one ``tolist`` per mask (200,000 parents at 10^6 rules)."""
-    return tuple(map(Rule, *(getattr(pop, name)[rows].tolist() for name in Rule._fields)))
+def rule_rows(pop: Population, rows: np.ndarray) -> np.ndarray:
+    """The rules at ``rows`` as u64[n, 5] rows (care1, value1, care2, value2, action)."""
+    return np.stack([getattr(pop, name)[rows] for name in Rule._fields], axis=1)
 
 
 def smallest_first(value: np.ndarray, gid: np.ndarray, count: int) -> np.ndarray:
@@ -226,7 +224,7 @@ def nominate(pop: Population, seed: int, cycle: int, parents: int, weak: int,
         var_sum = var_count = 0
     return Nominations(
         pop.gid[order].copy(), keys[order].copy(), pop.strength[order].copy(),
-        rules_at(pop, order),
+        rule_rows(pop, order),
         pop.gid[weak_order].copy(), pop.strength[weak_order].copy(),
         var_sum, var_count, max_var, max_gid, max_rule, max_strength)
 
@@ -235,41 +233,43 @@ def merge_nominations(parts: list[Nominations], parents: int, weak: int) -> Nomi
     gid = np.concatenate([p.parent_gid for p in parts])
     key = np.concatenate([p.parent_key for p in parts])
     strength = np.concatenate([p.parent_strength for p in parts])
-    rules = [r for p in parts for r in p.parent_rules]
+    rules = np.concatenate([p.parent_rules for p in parts])
     order = np.lexsort((gid, -key))[:parents]
-    kept = order.tolist()
     wgid = np.concatenate([p.weak_gid for p in parts])
     wstr = np.concatenate([p.weak_strength for p in parts])
     worder = np.lexsort((wgid, wstr))[:weak]
     best = max(parts, key=lambda p: (p.max_variance, -p.max_variance_gid))
     return Nominations(
-        gid[order], key[order], strength[order], tuple(map(rules.__getitem__, kept)),
+        gid[order], key[order], strength[order], rules[order],
         wgid[worder], wstr[worder], sum(p.variance_sum_fx for p in parts),
         sum(p.variance_count for p in parts), best.max_variance, best.max_variance_gid,
         best.max_variance_rule, best.max_variance_strength)
 
 
 def plan_children(nom: Nominations, params: ICSParams, seed: int, cycle: int,
-                  next_gid: int) -> list[ChildSpec]:
+                  next_gid: int) -> Children:
     """GA steps 2-3 at the coordinator: pair parents in key order, draw COPs, assign fresh ids
     and replacement positions; then mutespec on the rule of highest variance."""
-    weak = nom.weak_gid.tolist()
     points, strengths = _pairs(nom, params, seed, cycle)
-    rules = nom.parent_rules
-    children = [ChildSpec(weak[i], next_gid + i, rules[i & ~1], rules[i | 1], points[i >> 1],
-                          i & 1 == 1, True, strengths[i >> 1], -1, 0)
-                for i in range(min(2 * len(points), len(weak)))]
+    n = min(2 * len(points), len(nom.weak_gid))
+    i = np.arange(n, dtype=np.int64)
+    pair = i >> 1
+    children = Children(
+        nom.weak_gid[:n].astype(np.int64), next_gid + i, nom.parent_rules[i & ~1],
+        nom.parent_rules[i | 1], points[pair], (i & 1) == 1, np.ones(n, dtype=bool),
+        strengths[pair], np.full(n, -1, dtype=np.int64), np.zeros(n, dtype=np.int64))
     spec = _mutespec(nom, params, seed, cycle)
-    if spec is not None and len(children) + 2 <= len(weak):
-        position, rule, strength = spec
-        for value in (0, 1):
-            children.append(ChildSpec(weak[len(children)], next_gid + len(children), rule, rule,
-                                      0, False, False, strength, position, value))
-    return children
+    if spec is None or n + 2 > len(nom.weak_gid):
+        return children
+    position, rule, strength = spec
+    weak = nom.weak_gid.tolist()
+    return Children.concat([children, Children.of([
+        ChildSpec(weak[n + value], next_gid + n + value, rule, rule, 0, False, False,
+                  strength, position, value) for value in (0, 1)])])
 
 
 def _pairs(nom: Nominations, params: ICSParams, seed: int,
-           cycle: int) -> tuple[list[int], list[float]]:
+           cycle: int) -> tuple[np.ndarray, np.ndarray]:
     """Each pair of parents' crossover point (0: none) and its children's strength, the mean
     of the parents'; pair j's draws are keyed by j (`rng.scalar_uniform`'s numbers, drawn for
     every pair at once)."""
@@ -279,8 +279,7 @@ def _pairs(nom: Nominations, params: ICSParams, seed: int,
     u = rng.uniform(rng.base_key(seed, rng.Stream.CROSSOVER_POINT, cycle), j)
     points = np.minimum((u * (3 * k - 1)).astype(np.int64), 3 * k - 2) + 1  # `rng.scalar_int`
     strength = nom.parent_strength[:2 * pairs]
-    return (np.where(crossing, points, 0).tolist(),
-            ((strength[0::2] + strength[1::2]) / 2).tolist())
+    return np.where(crossing, points, 0), (strength[0::2] + strength[1::2]) / 2
 
 
 def cover_rule(message: int, params: ICSParams, seed: int, cycle: int, child_gid: int) -> Rule:

@@ -8,11 +8,7 @@ separated by spaces, commas, '/' or '->'.
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
-from itertools import chain
 from typing import NamedTuple
-
-import numpy as np
 
 from alecsys_net.errors import RuleFormatError
 
@@ -27,13 +23,6 @@ class Rule(NamedTuple):
     care2: int
     value2: int
     action: int
-
-
-def rule_matrix(rules: Sequence[Rule]) -> np.ndarray:
-    """Rules as a (n, 5) uint64 array, one column per mask (OverflowError for a mask that is
-    negative or beyond 64 bits); 7x faster than ``np.array(rules)`` on 200,000 rules."""
-    flat = np.fromiter(chain.from_iterable(rules), dtype=np.uint64, count=5 * len(rules))
-    return flat.reshape(len(rules), 5)
 
 
 def condition_to_str(care: int, value: int, k: int) -> str:

@@ -93,7 +93,7 @@ class SavedState:
 
     @classmethod
     def of(cls, state: CoordinatorState) -> SavedState:
-        if state.pending_credit is not None or state.pending_children:
+        if state.pending_credit is not None or state.pending_children.size:
             raise ValueError("flush the classifier system before saving its state")
         return cls(state.cycle, state.next_gid, [(int(m), int(g)) for m, g in state.carried],
                    list(state.energy_history), state.ga_rounds, state.mutespec_rounds,
