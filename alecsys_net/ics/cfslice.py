@@ -449,17 +449,18 @@ class CFSlice:
     def apply_children(self, children: Children, cycle: int) -> None:
         """GA step 5: overwrite the replaced positions this slice holds with new rules."""
         row_of = self.row_of
-        positions = children.position_gid.tolist()
-        here = [i for i, gid in enumerate(positions) if gid in row_of]
-        if not here:
+        found = np.array([row_of.pop(gid, -1) for gid in children.position_gid.tolist()],
+                         dtype=np.intp)
+        here = found >= 0  # the positions this slice holds (their gids leave row_of now)
+        if not here.any():
             return
-        mine = children if len(here) == len(positions) else children.take(np.array(here))
+        mine = children if here.all() else children.take(here)
+        rows = found[here]
         pop, p = self.pop, self.params
         if mine.mutate.any():
             draws = mutation_draws(self.seed, cycle, mine.child_gid, p.k)
         else:  # covering or mutespec children only: nothing to draw
             draws = np.zeros((mine.size, 6 * p.k))
-        rows = np.array([row_of.pop(positions[i]) for i in here], dtype=np.intp)
         gids = mine.child_gid
         pop.care1[rows], pop.value1[rows], pop.care2[rows], pop.value2[rows], pop.action[rows] = \
             make_children(mine, p, draws)

@@ -183,11 +183,12 @@ def rule_rows(pop: Population, rows: np.ndarray) -> np.ndarray:
 
 
 def smallest_first(value: np.ndarray, gid: np.ndarray, count: int) -> np.ndarray:
-    """Indices of the `count` smallest (value, gid) pairs in that order, in O(n) for small
-    counts: a partition then an exact sort of the few candidates (ties included)."""
+    """Indices of the `count` smallest (value, gid) pairs in that order: a partition, then an
+    exact sort of the candidates at or below the count-th value (ties included), so that
+    only those are sorted (a GA round at 10^6 rules nominates 200,000 of 500,000)."""
     if count <= 0 or value.size == 0:
         return np.zeros(0, dtype=np.intp)
-    if value.size > 4 * count + 64:
+    if value.size > count + 64:
         threshold = np.partition(value, count - 1)[count - 1]
         pool = np.flatnonzero(value <= threshold)
     else:
