@@ -8,6 +8,8 @@ depends on which other rules exist or where they live.
 
 from __future__ import annotations
 
+from itertools import repeat
+
 import numpy as np
 
 from alecsys_net.ics import rng
@@ -449,8 +451,9 @@ class CFSlice:
     def apply_children(self, children: Children, cycle: int) -> None:
         """GA step 5: overwrite the replaced positions this slice holds with new rules."""
         row_of = self.row_of
-        found = np.array([row_of.pop(gid, -1) for gid in children.position_gid.tolist()],
-                         dtype=np.intp)
+        n = children.size
+        found = np.fromiter(map(row_of.pop, children.position_gid.tolist(), repeat(-1, n)),
+                            dtype=np.intp, count=n)
         here = found >= 0  # the positions this slice holds (their gids leave row_of now)
         if not here.any():
             return

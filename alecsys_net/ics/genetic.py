@@ -235,10 +235,10 @@ def merge_nominations(parts: list[Nominations], parents: int, weak: int) -> Nomi
     key = np.concatenate([p.parent_key for p in parts])
     strength = np.concatenate([p.parent_strength for p in parts])
     rules = np.concatenate([p.parent_rules for p in parts])
-    order = np.lexsort((gid, -key))[:parents]
+    order = smallest_first(-key, gid, parents)  # key desc, gid asc
     wgid = np.concatenate([p.weak_gid for p in parts])
     wstr = np.concatenate([p.weak_strength for p in parts])
-    worder = np.lexsort((wgid, wstr))[:weak]
+    worder = smallest_first(wstr, wgid, weak)
     best = max(parts, key=lambda p: (p.max_variance, -p.max_variance_gid))
     return Nominations(
         gid[order], key[order], strength[order], rules[order],
