@@ -10,9 +10,10 @@ in-process engine with as many partitions (docs/design.md).
 
 Protocol (docs/distributed.md): one down-up round trip per cycle through the reduction tree;
 a GA round adds one nominate round trip; the final gather asks every worker to send its slice
-straight to the coordinator.  GA children (ChildSpecs) carry copies of their parents and travel
-in the next cycle's broadcast, so every worker sees them and the position holder builds the
-child; the paper's variant (parent holders send copies to the offspring holders) is not done.
+straight to the coordinator.  GA children (`Children`, one column per field) carry copies of
+their parents and travel in the next cycle's broadcast, so every worker sees them and the
+position holder builds the child; the paper's variant (parent holders send copies to the
+offspring holders) is not done.
 
 The coordinator may hold a slice itself (``local``: a `CFSlice` of partition 0 in this
 process, the paper's MLprocess sitting on a transputer too): it sends the down message to the
