@@ -25,6 +25,7 @@ from alecsys_net.ics.genetic import (
     plan_children,
     rule_symbols,
     selection_keys,
+    smallest_first,
 )
 from alecsys_net.ics.inprocess import InProcessBackend, in_process_cs
 from alecsys_net.ics.notation import Rule, parse_rule, rule_to_str
@@ -305,6 +306,35 @@ def test_planned_children_are_the_pairs_one_by_one(parents: int, weak: int) -> N
         assert (spec.position_gid, spec.child_gid, spec.mutespec_value) == \
             (1000 + n + value, 50 + n + value, value)
         assert spec.mutespec_position >= 0 and not spec.mutate
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from([0.0, 1.5, -2.0, float("nan"), float("-inf")])
+                          | st.floats(-10, 10), st.integers(0, 50)), max_size=40),
+       st.integers(1, 45))
+def test_smallest_first_is_the_lexsort_of_value_then_gid(pairs: list[tuple[float, int]],
+                                                         count: int) -> None:
+    """Ties (some values drawn from five), NaNs and -inf included: the order of
+    np.lexsort((gid, value)), cut at ``count``."""
+    value = np.array([v for v, _ in pairs], dtype=np.float64)
+    gid = np.array([g for _, g in pairs], dtype=np.int64)
+    expected = np.lexsort((gid, value))[:count]
+    got = smallest_first(value, gid, count)
+    assert value[got].tobytes() == value[expected].tobytes()
+    assert gid[got].tolist() == gid[expected].tolist()
+
+
+@pytest.mark.parametrize("count", [1, 5, 500, 1900, 2500])
+@pytest.mark.parametrize("distinct", [3, 2000])
+def test_smallest_first_partitions_exactly(count: int, distinct: int) -> None:
+    """Large arrays take the partition path: many ties at the cut, NaNs and -inf too."""
+    gen = np.random.default_rng(count + distinct)
+    value = gen.integers(0, distinct, 2000).astype(np.float64) / 7
+    value[gen.integers(0, 2000, 30)] = np.nan
+    value[gen.integers(0, 2000, 30)] = -np.inf
+    gid = gen.permutation(2000).astype(np.int64)
+    expected = np.lexsort((gid, value))[:count]
+    assert smallest_first(value, gid, count).tolist() == expected.tolist()
 
 
 def test_selection_keys_weight_by_strength_and_skip_nonpositive() -> None:

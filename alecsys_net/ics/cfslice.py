@@ -8,8 +8,6 @@ depends on which other rules exist or where they live.
 
 from __future__ import annotations
 
-from itertools import repeat
-
 import numpy as np
 
 from alecsys_net.ics import rng
@@ -451,14 +449,14 @@ class CFSlice:
     def apply_children(self, children: Children, cycle: int) -> None:
         """GA step 5: overwrite the replaced positions this slice holds with new rules."""
         row_of = self.row_of
-        n = children.size
-        found = np.fromiter(map(row_of.pop, children.position_gid.tolist(), repeat(-1, n)),
-                            dtype=np.intp, count=n)
-        here = found >= 0  # the positions this slice holds (their gids leave row_of now)
+        # the positions this slice holds (a GA round's broadcast holds every partition's)
+        here = (np.isin(children.position_gid, self.pop.gid) if children.size > 64 else
+                np.array([gid in row_of for gid in children.position_gid.tolist()], dtype=bool))
         if not here.any():
             return
         mine = children if here.all() else children.take(here)
-        rows = found[here]
+        rows = np.fromiter(map(row_of.pop, mine.position_gid.tolist()), dtype=np.intp,
+                           count=mine.size)  # their gids leave row_of now
         pop, p = self.pop, self.params
         if mine.mutate.any():
             draws = mutation_draws(self.seed, cycle, mine.child_gid, p.k)

@@ -188,12 +188,22 @@ def smallest_first(value: np.ndarray, gid: np.ndarray, count: int) -> np.ndarray
     only those are sorted (a GA round at 10^6 rules nominates 200,000 of 500,000)."""
     if count <= 0 or value.size == 0:
         return np.zeros(0, dtype=np.intp)
-    if value.size > count + 64:
-        threshold = np.partition(value, count - 1)[count - 1]
-        pool = np.flatnonzero(value <= threshold)
-    else:
+    threshold = np.partition(value, count - 1)[count - 1] if value.size > count + 64 else None
+    if threshold is None or np.isnan(threshold):  # NaNs sort last: then every row is a candidate
         pool = np.arange(value.size)
-    return pool[np.lexsort((gid[pool], value[pool]))[:count]]
+    else:
+        pool = np.flatnonzero(value <= threshold)
+    return pool[_by_value_then_gid(value[pool], gid[pool])[:count]]
+
+
+def _by_value_then_gid(value: np.ndarray, gid: np.ndarray) -> np.ndarray:
+    """``np.lexsort((gid, value))``, by the value alone when no two values tie (random keys
+    and strengths seldom do; a sort of one key is about twice as fast as lexsort)."""
+    order = np.argsort(value)
+    ranked = value[order]
+    if ranked.size < 2 or bool(np.all(ranked[1:] > ranked[:-1])):
+        return order
+    return np.lexsort((gid, value))  # ties (or NaNs): the gid decides among them
 
 
 def nominate(pop: Population, seed: int, cycle: int, parents: int, weak: int,
