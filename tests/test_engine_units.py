@@ -325,12 +325,14 @@ def test_smallest_first_is_the_lexsort_of_value_then_gid(pairs: list[tuple[float
 
 
 @pytest.mark.parametrize("count", [1, 5, 500, 1900, 2500])
-@pytest.mark.parametrize("distinct", [3, 2000])
-def test_smallest_first_partitions_exactly(count: int, distinct: int) -> None:
-    """Large arrays take the partition path: many ties at the cut, NaNs and -inf too."""
-    gen = np.random.default_rng(count + distinct)
+@pytest.mark.parametrize("distinct", [3, 2000, 10**9])
+@pytest.mark.parametrize("nans", [0, 30])
+def test_smallest_first_partitions_exactly(count: int, distinct: int, nans: int) -> None:
+    """Large arrays take the partition path: many ties at the cut, a few ties (re-sorted run
+    by run), none, NaNs and -inf too."""
+    gen = np.random.default_rng(count + distinct + nans)
     value = gen.integers(0, distinct, 2000).astype(np.float64) / 7
-    value[gen.integers(0, 2000, 30)] = np.nan
+    value[gen.integers(0, 2000, nans)] = np.nan
     value[gen.integers(0, 2000, 30)] = -np.inf
     gid = gen.permutation(2000).astype(np.int64)
     expected = np.lexsort((gid, value))[:count]

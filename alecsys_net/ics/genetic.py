@@ -197,13 +197,26 @@ def smallest_first(value: np.ndarray, gid: np.ndarray, count: int) -> np.ndarray
 
 
 def _by_value_then_gid(value: np.ndarray, gid: np.ndarray) -> np.ndarray:
-    """``np.lexsort((gid, value))``, by the value alone when no two values tie (random keys
-    and strengths seldom do; a sort of one key is about twice as fast as lexsort)."""
+    """``np.lexsort((gid, value))``: a sort by the value, then only the runs of equal values
+    sorted again by gid (a sort of one key is about twice as fast as lexsort; the weak rules'
+    strengths often tie, the selection keys seldom).  Mostly tied values, or NaNs (which
+    never compare equal), take the lexsort."""
     order = np.argsort(value)
     ranked = value[order]
-    if ranked.size < 2 or bool(np.all(ranked[1:] > ranked[:-1])):
+    if ranked.size < 2 or np.isnan(ranked[-1]):
+        return order if ranked.size < 2 else np.lexsort((gid, value))
+    tie = ranked[1:] == ranked[:-1]
+    if not tie.any():
         return order
-    return np.lexsort((gid, value))  # ties (or NaNs): the gid decides among them
+    in_run = np.zeros(ranked.size, dtype=bool)
+    in_run[1:] |= tie
+    in_run[:-1] |= tie
+    runs = np.flatnonzero(in_run)
+    if runs.size * 2 > ranked.size:
+        return np.lexsort((gid, value))
+    tied = order[runs]  # each run keeps its place in the order; within it, gid decides
+    order[runs] = tied[np.lexsort((gid[tied], ranked[runs]))]
+    return order
 
 
 def nominate(pop: Population, seed: int, cycle: int, parents: int, weak: int,
