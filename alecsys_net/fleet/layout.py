@@ -95,7 +95,6 @@ _HEAD = struct.Struct("<BBBB")
 _CYCLE = struct.Struct("<BBBBqqqIII")
 _UP = struct.Struct("<BBBBqqqqqqqII")
 _NOMINATIONS = struct.Struct("<BBBBqIIqqdqdq")
-_KINDS = {_KIND_CYCLE: CycleMsg, _KIND_UP: UpMsg, _KIND_NOMINATIONS: NominationsMsg}
 
 CHILD = np.dtype([("position_gid", "<i8"), ("child_gid", "<i8"), ("parent_a", "<u8", (5,)),
                   ("parent_b", "<u8", (5,)), ("crossover_point", "<i8"), ("second", "u1"),
@@ -195,8 +194,6 @@ def _encode_nominations(msg: NominationsMsg) -> bytes:
     arrays = [_exact(nom.parent_gid, "<i8"), _exact(nom.parent_key, "<f8"),
               _exact(nom.parent_strength, "<f8")]
     tail = [_exact(nom.weak_gid, "<i8"), _exact(nom.weak_strength, "<f8")]
-    if nom.parent_rules.shape != (len(nom.parent_gid), 5):
-        raise ValueError("parent_rules is not one row of 5 masks per parent")
     return b"".join([head, *arrays, _rules_bytes(nom.parent_rules), *tail, extra])
 
 
@@ -212,9 +209,6 @@ def _rules_bytes(rules: np.ndarray) -> bytes:
     """Rule rows as u64 (ValueError for a mask beyond 64 bits: the codec then carries them)."""
     return _exact(rules, "<u8")
 
-
-_ENCODERS: dict[type, Any] = {CycleMsg: _encode_cycle, UpMsg: _encode_up,
-                              NominationsMsg: _encode_nominations}
 
 
 # --- decode ---------------------------------------------------------------------------------
@@ -343,5 +337,12 @@ def _decode_nominations(raw: bytes) -> NominationsMsg:
     return NominationsMsg(seq, nominations, bad)
 
 
-_DECODERS: dict[int, Any] = {_KIND_CYCLE: _decode_cycle, _KIND_UP: _decode_up,
-                             _KIND_NOMINATIONS: _decode_nominations}
+_LAYOUTS: list[tuple[int, type, Any, Any]] = [
+    (_KIND_CYCLE, CycleMsg, _encode_cycle, _decode_cycle),
+    (_KIND_UP, UpMsg, _encode_up, _decode_up),
+    (_KIND_NOMINATIONS, NominationsMsg, _encode_nominations, _decode_nominations),
+]
+"""Each kind of the layout: its number, message class, encoder and decoder."""
+_KINDS = {kind: cls for kind, cls, _, _ in _LAYOUTS}
+_ENCODERS = {cls: encode for _, cls, encode, _ in _LAYOUTS}
+_DECODERS = {kind: decode for kind, _, _, decode in _LAYOUTS}

@@ -306,10 +306,8 @@ class CFSlice:
         memo = self._changed_memo
         if memo is not None and memo[:2] == (generation, self._generation):
             return memo[2]  # the cached lists made at one generation all ask the same
-        changed: np.ndarray | None = np.unique(
-            np.concatenate(self._changed[generation - self._log_base:]))
-        if changed is not None and changed.size * 8 > len(self.pop):
-            changed = None
+        rows = np.unique(np.concatenate(self._changed[generation - self._log_base:]))
+        changed = None if rows.size * 8 > len(self.pop) else rows
         self._changed_memo = (generation, self._generation, changed)
         return changed
 
@@ -449,7 +447,8 @@ class CFSlice:
     def apply_children(self, children: Children, cycle: int) -> None:
         """GA step 5: overwrite the replaced positions this slice holds with new rules."""
         row_of = self.row_of
-        # the positions this slice holds (a GA round's broadcast holds every partition's)
+        # the positions this slice holds (a GA round's broadcast holds every partition's);
+        # np.isin passes over every gid of the slice, so a few children ask the dict instead
         here = (np.isin(children.position_gid, self.pop.gid) if children.size > 64 else
                 np.array([gid in row_of for gid in children.position_gid.tolist()], dtype=bool))
         if not here.any():
