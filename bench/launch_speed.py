@@ -10,7 +10,8 @@ spawned processes' environment), how the coordinator and workers receive (a pump
 subscription, or blocking on Zenoh's channel: their `--receive`) and the CS's topology (the
 file's, tree:2 or star) and whether the coordinator holds a slice (``coordinator_slice``).
 "before" is the launched fleet as it was when issue 17 was filed (tree:2 over 3 worker
-processes, separate reinforce, codec, pump threads); "file" is the fleet file as it is.
+processes, separate reinforce, codec, pump threads); "file" is the fleet file as it is;
+"file-process" the same with every coordinator in its own process (`coordinator: process`).
 Every configuration must print the same population_sha256.
 
 - cycles/s and CPU ms/cycle: `launch --json`'s window (LaunchTiming), from the end of the
@@ -49,12 +50,15 @@ class Config:
     """``coordinator_slice`` of every CS of 2 or more workers (None: the file's)."""
     low_latency: bool = False
     """``zenoh: low_latency: true`` instead of the file's setting."""
+    in_launcher: bool | None = False
+    """``coordinator: launcher`` for every CS (no coordinator process) or ``process``
+    (None: the file's)."""
 
     @property
-    def rewrite(self) -> tuple[str | None, bool | None, bool]:
+    def rewrite(self) -> tuple[str | None, bool | None, bool, bool | None]:
         """What of the fleet file this configuration changes (configurations that change
         the same share one parsed fleet)."""
-        return self.topology, self.coordinator_slice, self.low_latency
+        return self.topology, self.coordinator_slice, self.low_latency, self.in_launcher
 
 
 # "before" and the issue-17 steps are the paper's fleet as filed: tree:2, 3 worker processes
@@ -63,14 +67,18 @@ CONFIGS = [Config("before", False, "codec", "pump"), Config("merged", True, "cod
            Config("after", True, "fixed"), Config("after+star", True, "fixed", topology="star"),
            Config("after+lowlatency", True, "fixed", low_latency=True),
            Config("after+slice", True, "fixed", coordinator_slice=True),
-           Config("file", True, "fixed", topology=None, coordinator_slice=None)]
+           Config("file-process", True, "fixed", topology=None, coordinator_slice=None),
+           Config("file", True, "fixed", topology=None, coordinator_slice=None,
+                  in_launcher=None)]
 
 
 def cut(path: str, cycles: int, topology: str | None = None,
-        coordinator_slice: bool | None = None, low_latency: bool = False) -> Fleet:
+        coordinator_slice: bool | None = None, low_latency: bool = False,
+        in_launcher: bool | None = False) -> Fleet:
     """The fleet file with every phase cut to ``cycles`` (one replication), its classifier
     systems on ``topology`` and ``coordinator_slice`` (None: the file's), on Zenoh's
-    low-latency transport if ``low_latency``."""
+    low-latency transport if ``low_latency``, their coordinators in the launcher if
+    ``in_launcher``, in their own processes if False (None: where the file says)."""
     text = Path(path).read_text()
     text = re.sub(r"cycles: *\d+", f"cycles: {cycles}", text)
     text = re.sub(r"replications: *\d+", "replications: 1", text)
@@ -83,6 +91,11 @@ def cut(path: str, cycles: int, topology: str | None = None,
         if coordinator_slice:
             text = re.sub(r"^( +)workers: *([2-9]|\d\d+) *(#.*)?$",
                           r"\g<0>\n\1coordinator_slice: true", text, flags=re.M)
+    if in_launcher is not None:
+        text = re.sub(r"^ +coordinator: *\S+ *(#.*)?\n", "", text, flags=re.M)
+    if in_launcher:
+        text = re.sub(r"^( +)workers: *\d+ *(#.*)?$", r"\g<0>\n\1coordinator: launcher", text,
+                      flags=re.M)
     return parse_fleet(text, path)
 
 
@@ -131,7 +144,9 @@ def main() -> None:
         topology = ((cfg.topology or "file's")
                     + (", low latency" if cfg.low_latency else "")
                     + {True: ", coordinator slice", False: "", None: ", file's slice"}[
-                        cfg.coordinator_slice])
+                        cfg.coordinator_slice]
+                    + {True: ", coordinator in the launcher", False: "",
+                       None: ", file's coordinator"}[cfg.in_launcher])
         print(f"| {cfg.name} | {'with decide' if cfg.merge else 'alone'} | {cfg.layout} | "
               f"{cfg.receive} | {topology} | {cps:,.1f} | {cps / b_cps:.2f}x | {cpu:.3f} | "
               f"{cpu / b_cpu:.2f}x | "

@@ -28,6 +28,7 @@ from alecsys_net.deploy.fleet_checkpoint import (
     RunMeta,
     checkpoint_from_file,
 )
+from alecsys_net.deploy.held_cs import held_cs
 from alecsys_net.deploy.remote_cs import RemoteCS
 from alecsys_net.deploy.schema import Fleet
 from alecsys_net.deploy.spawner import LocalSpawner, RemoteSpawner, Spawner
@@ -283,12 +284,15 @@ class _TimedWorld:
 
 
 class FleetEngine:
-    """Builds the architecture's classifier systems as clients of the running coordinators;
-    checks that the runner asks for exactly what each coordinator was started with."""
+    """Builds the architecture's classifier systems as clients of the running coordinators
+    (or hands over those whose coordinator runs in this process, `held`); checks that the
+    runner asks for exactly what each coordinator was started with."""
 
     def __init__(self, transport: Transport, run: str,
                  started: dict[str, tuple[ICSParams, int]]) -> None:
         self.transport, self.run, self.started = transport, run, started
+        self.held: dict[str, LearningCS] = {}
+        """``coordinator: launcher``: the classifier system itself, over its workers."""
 
     supervisor: Supervisor | None = None
     """With checkpoints: every CS is a `GuardedCS` (journaled, recovered)."""
@@ -297,6 +301,8 @@ class FleetEngine:
         if self.started.get(name) != (params, seed):
             raise LaunchError(f"classifier system {name!r}: the runner asks for other "
                               f"parameters or seed than its coordinator was started with")
+        if name in self.held:
+            return self.held[name]
         if self.supervisor is not None:
             return GuardedCS(self.supervisor, name)
         return RemoteCS(self.transport, self.run, name)
@@ -358,15 +364,15 @@ def _argv(fleet: Fleet, run: str, started: dict[str, tuple[ICSParams, int]],
                                str(log_dir / "robot-frames.jsonl")]
     for name, cs in fleet.classifier_systems.items():
         params, seed = started[name]
-        pj = json.dumps(params.to_mapping())
         eps = fleet.worker_endpoints(name)
-        out[f"coordinator.{name}"] = [
-            "coordinator", "--run", run, "--cs", name, "--listen",
-            fleet.endpoint(f"coordinator.{name}"), "--topology", cs.topology.spec,
-            "--seed", str(seed), "--params-json", pj, "--workers-at", *eps, *low,
-            "--receive", FLEET_RECEIVE]
-        if cs.coordinator_slice:
-            out[f"coordinator.{name}"].append("--hold-slice")
+        if not cs.in_launcher:
+            out[f"coordinator.{name}"] = [
+                "coordinator", "--run", run, "--cs", name, "--listen",
+                fleet.endpoint(f"coordinator.{name}"), "--topology", cs.topology.spec,
+                "--seed", str(seed), "--params-json", json.dumps(params.to_mapping()),
+                "--workers-at", *eps, *low, "--receive", FLEET_RECEIVE]
+            if cs.coordinator_slice:
+                out[f"coordinator.{name}"].append("--hold-slice")
         for index, partition in enumerate(cs.partitions):
             out[f"worker.{name}.{partition}"] = worker_argv(
                 FleetKeys(run, name), index, cs.topology, params, seed, eps, fleet.low_latency,
@@ -412,18 +418,24 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
     initial = _initial_folders(fleet, config, started, log_dir / "initial")
     commands = _argv(fleet, run, started, slots, log_dir)
     for name, folder in initial.items():  # start from the saved file, not the seed
-        commands[f"coordinator.{name}"] += ["--restore", str(folder)]
+        if f"coordinator.{name}" in commands:
+            commands[f"coordinator.{name}"] += ["--restore", str(folder)]
         for i in fleet.classifier_systems[name].partitions:
             commands[f"worker.{name}.{i}"] += ["--slice", str(folder / f"slice-{i}.msgpack")]
     for role in placement:  # paths there are the agent's: relative, inside its work folder
         commands[role] = _relative_outputs(commands[role])
     remote_hosts = {n for n, h in fleet.hosts.items() if h.remote}
+    held = {n: cs for n, cs in fleet.classifier_systems.items() if cs.in_launcher}
     connect = [fleet.endpoint("environment"),
-               *(fleet.endpoint(f"coordinator.{n}") for n in fleet.classifier_systems),
+               *(fleet.endpoint(f"coordinator.{n}") for n in fleet.classifier_systems
+                 if n not in held),
+               *(ep for n in held for ep in fleet.worker_endpoints(n)),
                *(str(fleet.hosts[n].agent) for n in sorted(remote_hosts))]
     security = fleet.security.zenoh_fields() if fleet.security is not None else {}
+    # a coordinator in this process receives its workers' answers as a coordinator does
     zcfg = fleet_zenoh_config((fleet.endpoint("launcher"),), tuple(dict.fromkeys(connect)),
-                              fleet.low_latency, security)
+                              fleet.low_latency, security,
+                              receive=FLEET_RECEIVE if held else "pump")
     local = LocalSpawner(log_dir)
     if security:
         local.extra_env[SECURITY_ENV] = json.dumps(security)
@@ -471,6 +483,12 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
 
         engine = FleetEngine(transport, run, started)
         engine.supervisor = supervisor
+        for name, cs in held.items():
+            try:
+                engine.held[name] = stack.enter_context(contextlib.closing(held_cs(
+                    transport, run, cs, *started[name], startup_timeout, initial.get(name))))
+            except Exception as err:
+                raise LaunchError(explain(err, [local, *spawners.values()])) from err
         observer = stack.enter_context(_telemetry(
             transport, run, (out or fleet.output) / RECORDING, sinks, local)) \
             if telemetry else None

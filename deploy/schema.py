@@ -69,7 +69,9 @@ _TLS_KEYS = {"root_ca_certificate", "listen_certificate", "listen_private_key"}
 _CHECKPOINT_KEYS = {"every", "dir"}
 _ENV_KEYS = {"kind", "host", "port", "parameters"}
 _CS_KEYS = {"population", "message_list", "workers", "topology", "host", "worker_hosts",
-            "params", "coordinator_slice"}
+            "params", "coordinator_slice", "coordinator"}
+COORDINATOR_PLACES = ("process", "launcher")
+"""Where a CS's coordinator runs: its own process, or inside the launcher (`CSDeploy`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,6 +157,14 @@ class CSDeploy:
     """One per worker process, in partition order."""
     coordinator_slice: bool = False
     """The coordinator holds partition 0 itself; worker processes hold 1..workers-1."""
+    coordinator: str = "process"
+    """``process``: the coordinator is its own process (``coordinator.<cs>``, on ``host``);
+    ``launcher``: it runs inside the launcher, next to the experiment's loop, so a cycle
+    needs no round trip between the two (``host`` is then only the workers' default)."""
+
+    @property
+    def in_launcher(self) -> bool:
+        return self.coordinator == "launcher"
 
     @property
     def partitions(self) -> range:
@@ -288,6 +298,14 @@ def parse_fleet(text: str, file: str = "<yaml>") -> Fleet:
             f"must be true or false, got {parallel!r}")
     output = Path(string(doc.get("output", f"out/deploy/{run}"), where.child("output", doc)))
     checkpoint = _checkpoint(doc.get("checkpoint"), output, where.child("checkpoint", doc))
+    held = [n for n, c in css.items() if c.in_launcher]
+    if checkpoint is not None and held:
+        node = doc["classifier_systems"]
+        raise where.child("classifier_systems", doc).child(held[0], node).child(
+            "coordinator", node[held[0]]).error(
+            "coordinator: launcher cannot be recovered yet (a lost worker restarts its "
+            "coordinator's process from a checkpoint): remove the checkpoint section or use "
+            "coordinator: process")
     if checkpoint is not None and env.kind == "robot-bridge":
         raise where.child("checkpoint", doc).error(
             "a robot-bridge environment cannot be checkpointed: recovery rewinds the "
@@ -471,6 +489,7 @@ def _classifier_systems(node: Any, arch: str, hosts: dict[str, Host],
             raise cw.child("workers", c).error(f"{workers} workers for only {population} rules "
                                                f"(each worker needs at least one)")
         own = _coordinator_slice(c, workers, cw)
+        place = _coordinator_place(c, cw)
         processes = workers - own
         tw = cw.child("topology", c)
         spec = string(c.get("topology", "tree:2"), tw)
@@ -492,8 +511,17 @@ def _classifier_systems(node: Any, arch: str, hosts: dict[str, Host],
                 raise hw.error(f"must be a host name or a list of {processes} host names (one "
                                f"per worker process), got {placed!r}")
             worker_hosts = tuple(_host_ref(h, hosts, hw.child(i)) for i, h in enumerate(placed))
-        out[name] = CSDeploy(name, params, workers, topology, host, worker_hosts, own)
+        out[name] = CSDeploy(name, params, workers, topology, host, worker_hosts, own, place)
     return out
+
+
+def _coordinator_place(c: dict[str, Any], cw: Where) -> str:
+    """``coordinator: process | launcher`` (default process)."""
+    place = c.get("coordinator", "process")
+    if place not in COORDINATOR_PLACES:
+        raise cw.child("coordinator", c).error(
+            f"must be one of {', '.join(COORDINATOR_PLACES)}, got {place!r}")
+    return str(place)
 
 
 def _coordinator_slice(c: dict[str, Any], workers: int, cw: Where) -> bool:
@@ -542,7 +570,8 @@ def roles(env: Environment, css: dict[str, CSDeploy]) -> list[tuple[str, str]]:
     """Every process role in launch order, with its host (the launcher first)."""
     out = [("environment", env.host)]
     for name, c in css.items():
-        out.append((f"coordinator.{name}", c.host))
+        if not c.in_launcher:
+            out.append((f"coordinator.{name}", c.host))
         out += [(f"worker.{name}.{i}", h) for i, h in zip(c.partitions, c.worker_hosts,
                                                            strict=True)]
     return out

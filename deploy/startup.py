@@ -17,6 +17,7 @@ from alecsys_net.deploy.schema import Fleet
 from alecsys_net.deploy.spawner import Spawner
 from alecsys_net.errors import AlecsysError
 from alecsys_net.net import keys
+from alecsys_net.net.keys import FleetKeys
 from alecsys_net.net.transport import Transport
 
 POLL = 0.1
@@ -103,9 +104,16 @@ def wait_agents(transport: Transport, hosts: set[str], fleet: Fleet, timeout: fl
 def wait_ready(transport: Transport, run: str, fleet: Fleet, spawners: list[Spawner],
                 timeout: float) -> None:
     """Liveliness events until the environment and every coordinator (whose subnets answered
-    their probe) hold their tokens; a process that exits first fails the launch at once."""
+    their probe; for a coordinator in the launcher, every worker) hold their tokens; a
+    process that exits first fails the launch at once."""
     want = {keys.env_ready(run): "environment"}
-    want.update({keys.cs_ready(run, n): f"coordinator.{n}" for n in fleet.classifier_systems})
+    for name, cs in fleet.classifier_systems.items():
+        if cs.in_launcher:  # no coordinator process: its workers' own tokens
+            fleet_keys = FleetKeys(run, name)
+            want.update({fleet_keys.alive(index): f"worker.{name}.{partition}"
+                         for index, partition in enumerate(cs.partitions)})
+        else:
+            want[keys.cs_ready(run, name)] = f"coordinator.{name}"
     watch = transport.watch_liveliness(keys.ready_all(run))
     try:
         deadline = time.monotonic() + timeout

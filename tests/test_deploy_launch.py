@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import signal
 import socket
 import subprocess
@@ -63,6 +64,41 @@ def test_example_quick_equals_in_process(name: str, tmp_path: Path) -> None:
     _no_orphans(fleet.run)
 
 
+def _placed(name: str, place: str, tmp_path: Path) -> Path:
+    """Example ``name`` with every coordinator at ``place`` (process or launcher)."""
+    text = re.sub(r"^ +coordinator: *\S+\n", "", (EXAMPLES / f"{name}.yaml").read_text(),
+                  flags=re.M)
+    text = re.sub(r"^( +)workers: *\d+.*$", rf"\g<0>\n\1coordinator: {place}", text,
+                  flags=re.M)  # a block mapping, or a flow one:
+    text = re.sub(r"^( +\w+: *\{)(population)", rf"\1coordinator: {place}, \2", text, flags=re.M)
+    text = re.sub(r"^output: .*$", f"output: {tmp_path / 'out'}", text, flags=re.M)
+    path = tmp_path / f"{name}-{place}.yaml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(("name", "place"), [("paper-monolithic", "process"),
+                                             ("switch-modular", "launcher")])
+def test_where_the_coordinator_runs_does_not_change_the_run(name: str, place: str,
+                                                             tmp_path: Path) -> None:
+    """The same P, curve and population_sha256 with every coordinator in the launcher or in
+    its own process; in the launcher, no coordinator process is started."""
+    fleet = load_fleet(_placed(name, place, tmp_path))
+    assert all(cs.in_launcher == (place == "launcher")
+               for cs in fleet.classifier_systems.values())
+    assert any(r.startswith("coordinator.") for r in fleet.processes) == (place == "process")
+    done = launch(fleet, quick_run=True, telemetry=False, log=lambda _text: None)
+    experiment = quick(fleet.experiment)
+    partitions = max(c.workers for c in fleet.classifier_systems.values())
+    local = run_one(experiment.configs[0], 0, experiment.seed,
+                    EngineSpec("inprocess", partitions), experiment.curve_bin)
+    (result,) = done.results
+    assert (result.P, result.curve) == (local.P, local.curve)
+    assert result.population_sha256 == local.population_sha256
+    assert done.timings[0].processes == len(fleet.processes) - 1
+    _no_orphans(fleet.run)
+
+
 def test_port_taken_fails_clearly_without_orphans(tmp_path: Path) -> None:
     path = EXAMPLES / "paper-monolithic.yaml"
     fleet = load_fleet(path)
@@ -98,7 +134,9 @@ def test_sigint_stops_everything(process_group: ProcessGroup, tmp_path: Path) ->
     fleet = load_fleet(path)
     proc = process_group.spawn("alecsys_net.cli", "launch", str(path), "--out", str(tmp_path))
     process_group.wait_for_line(proc, r"started \d+ processes", timeout=30)
-    wait_until(lambda: len(leftover_pids(fleet.run)) == 4, 30, "the fleet's four processes")
+    started = len(fleet.processes) - 1  # all but the launcher
+    wait_until(lambda: len(leftover_pids(fleet.run)) == started, 30,
+               f"the fleet's {started} processes")
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=30) == 130, process_group.output(proc)
     assert "interrupted" in process_group.output(proc)
@@ -107,14 +145,41 @@ def test_sigint_stops_everything(process_group: ProcessGroup, tmp_path: Path) ->
 
 def test_killed_launcher_leaves_no_orphans(process_group: ProcessGroup, tmp_path: Path) -> None:
     """SIGKILL gives the launcher no chance to clean up: its liveliness token vanishes, the
-    environment and the coordinators exit, and the coordinators' workers with them."""
+    environment and the coordinators exit, and the coordinators' workers with them (with the
+    coordinator in the launcher, as here, the coordinator's token vanishes with it)."""
     path = EXAMPLES / "paper-monolithic.yaml"
     fleet = load_fleet(path)
     proc = process_group.spawn("alecsys_net.cli", "launch", str(path), "--out", str(tmp_path))
     process_group.wait_for_line(proc, r"started \d+ processes", timeout=30)
-    wait_until(lambda: len(leftover_pids(fleet.run)) == 4, 30, "the fleet's four processes")
+    started = len(fleet.processes) - 1  # all but the launcher
+    wait_until(lambda: len(leftover_pids(fleet.run)) == started, 30,
+               f"the fleet's {started} processes")
     proc.kill()
     proc.wait(timeout=5)
+    _no_orphans(fleet.run, within=15.0)
+
+
+def test_a_lost_worker_of_a_coordinator_in_the_launcher_fails_the_run(
+        process_group: ProcessGroup, tmp_path: Path) -> None:
+    """Without a checkpoint section a lost worker ends the run: the launcher (which holds
+    the coordinator) names it, exits non-zero and leaves nothing running."""
+    import os
+
+    from alecsys_net.deploy.spawner import pids_where
+
+    path = EXAMPLES / "paper-monolithic.yaml"
+    fleet = load_fleet(path)
+    assert fleet.classifier_systems["global"].in_launcher
+    proc = process_group.spawn("alecsys_net.cli", "launch", str(path), "--out", str(tmp_path))
+    process_group.wait_for_line(proc, r"started \d+ processes", timeout=30)
+    worker = pids_where(lambda argv: b"worker" in argv and any(
+        a.startswith(f"{fleet.run}-r".encode()) for a in argv))
+    assert len(worker) == 2, worker
+    os.kill(worker[0], signal.SIGKILL)
+    assert proc.wait(timeout=60) != 0
+    out = process_group.output(proc)  # lost while starting or while running
+    assert re.search(r"worker\.global\.[12] exited with code -9", out), out[-2000:]
+    assert "Traceback" not in out, out[-3000:]
     _no_orphans(fleet.run, within=15.0)
 
 

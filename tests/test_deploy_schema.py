@@ -120,7 +120,30 @@ MALFORMED = {
     "coordinator-slice-worker-hosts": (_slice("true"),
                                        ["classifier_systems.global.worker_hosts",
                                         "list of 2 host names"]),
+    "coordinator-place-unknown": (_bad("    workers: 3", "    workers: 3\n    coordinator: host"),
+                                  ["bad.yaml:15: classifier_systems.global.coordinator",
+                                   "must be one of process, launcher, got 'host'"]),
+    "coordinator-in-launcher-with-checkpoint": (
+        _bad("    workers: 3", "    workers: 3\n    coordinator: launcher")
+        + "checkpoint: {every: 50}\n",
+        ["bad.yaml:15: classifier_systems.global.coordinator",
+         "coordinator: launcher cannot be recovered",
+         "coordinator: process"]),
 }
+
+
+def test_a_coordinator_in_the_launcher_is_no_process_of_the_fleet() -> None:
+    """``coordinator: launcher``: no coordinator role (so no port: the workers take the
+    next ones), the same workers and partitions."""
+    f = parse_fleet(_bad("    workers: 3", "    workers: 3\n    coordinator: launcher"),
+                    "good.yaml")
+    cs = f.classifier_systems["global"]
+    assert cs.in_launcher and list(cs.partitions) == [0, 1, 2]
+    assert sorted(f.processes) == ["environment", "launcher", "worker.global.0",
+                                   "worker.global.1", "worker.global.2"]
+    assert f.worker_endpoints("global") == ["tcp/127.0.0.1:18002", "tcp/10.0.0.2:18003",
+                                            "tcp/10.0.0.2:18004"]
+    assert not parse_fleet(GOOD, "good.yaml").classifier_systems["global"].in_launcher
 
 
 def test_coordinator_slice_leaves_the_worker_processes_the_other_partitions() -> None:

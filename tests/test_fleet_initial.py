@@ -43,11 +43,13 @@ def _free(port: int) -> bool:
 
 
 def _fleet_text(tmp_path: Path, initial: str, schedule: str = LEARN + TEST,
-                coordinator_slice: bool = False) -> str:
+                coordinator_slice: bool = False, coordinator: str = "launcher") -> str:
     text = EXAMPLE.read_text()
     assert "    coordinator_slice: true\n" in text
+    assert "    coordinator: launcher\n" in text
     if not coordinator_slice:
         text = text.replace("    coordinator_slice: true\n", "")
+    text = text.replace("    coordinator: launcher\n", f"    coordinator: {coordinator}\n")
     text = re.sub(r"base_port: \d+", f"base_port: {_free_base_port()}", text)
     text = re.sub(r"output: .*", f"output: {tmp_path / 'out'}", text)
     return text.split("schedule:")[0] + "schedule:\n" + schedule + initial
@@ -62,15 +64,20 @@ def _saved(tmp_path: Path) -> Path:
     return tmp_path / "saved" / config.name / "run-0" / "global.msgpack"
 
 
-@pytest.mark.parametrize(("schedule", "coordinator_slice"),
-                         [(LEARN + TEST, True), (TEST, True), (LEARN + TEST, False)],
-                         ids=["learn-test", "test-only", "learn-test-no-coordinator-slice"])
+@pytest.mark.parametrize(("schedule", "coordinator_slice", "coordinator"),
+                         [(LEARN + TEST, True, "launcher"), (TEST, True, "launcher"),
+                          (LEARN + TEST, False, "launcher"), (LEARN + TEST, True, "process"),
+                          (TEST, False, "process")],
+                         ids=["learn-test", "test-only", "learn-test-no-coordinator-slice",
+                              "learn-test-coordinator-process",
+                              "test-only-no-slice-coordinator-process"])
 def test_launched_fleet_continues_a_saved_population(tmp_path: Path, schedule: str,
-                                                     coordinator_slice: bool) -> None:
+                                                     coordinator_slice: bool,
+                                                     coordinator: str) -> None:
     saved = _saved(tmp_path)
     path = tmp_path / "fleet.yaml"
     path.write_text(_fleet_text(tmp_path, f"initial: {{global: {saved}}}\n", schedule,
-                                coordinator_slice))
+                                coordinator_slice, coordinator))
     fleet = load_fleet(path)
     assert fleet.config.initial == {"global": str(saved)}
     done = launch(fleet, out=tmp_path / "out", telemetry=False, log=lambda _: None)

@@ -133,10 +133,12 @@ def test_the_commands_of_a_fleet_whose_coordinator_holds_a_slice_pass(tmp_path: 
     """A remote host may be asked for a coordinator with --hold-slice and workers with
     --first-partition (what `alecsys launch` builds for ``coordinator_slice: true``)."""
     from alecsys_net.deploy.launcher import _argv
-    from alecsys_net.deploy.schema import load_fleet
+    from alecsys_net.deploy.schema import parse_fleet
 
-    example = Path(__file__).resolve().parents[1] / "deploy" / "examples"
-    fleet = load_fleet(example / "paper-monolithic.yaml")
+    example = Path(__file__).resolve().parents[1] / "deploy" / "examples" / \
+        "paper-monolithic.yaml"
+    text = example.read_text().replace("    coordinator: launcher\n", "")  # its own process
+    fleet = parse_fleet(text, str(example))
     cs = fleet.classifier_systems["global"]
     assert cs.coordinator_slice
     commands = _argv(fleet, RUN, {"global": (cs.params, 1)}, 1, tmp_path)

@@ -478,10 +478,8 @@ class DistributedBackend:
 
     def load(self) -> BackendLoad:
         """Cycle timing and each worker's compute time so far; a worker is alive while it
-        runs (None for workers this backend did not start)."""
+        runs (`workers_alive`)."""
         t = self.timing
-        n = self.topology.workers
-        alive: list[bool | None] = list(self.workers.alive()) if self.workers is not None \
-            else [None] * n
+        alive = self.workers_alive()
         return BackendLoad(t.cycles, t.backend_ns, tuple(
-            WorkerLoad(i, alive[i], t.compute_each_ns.get(i, 0)) for i in range(n)))
+            WorkerLoad(i, up, t.compute_each_ns.get(i, 0)) for i, up in enumerate(alive)))

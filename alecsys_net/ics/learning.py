@@ -23,8 +23,8 @@ class WorkerLoad(NamedTuple):
     worker: int
     """Its index in the topology."""
     alive: bool | None
-    """Whether its process is running; None when this process did not start it (a
-    launched fleet's coordinator: the launcher and the liveliness tokens know)."""
+    """Whether its process is running (from the process when its coordinator started it,
+    else from its liveliness token); None where nobody can tell."""
     compute_ns: int
     """Its time in CFSlice.handle_cycle, summed over the cycles."""
 

@@ -186,7 +186,8 @@ class TelemetryObserver:
         if e.outcome is not None and e.world is not None:
             arena = _arena(e.outcome.scene, e.world.config)
         stats = [(name, cs.stats()) for name, cs in members]
-        own = self.workers() if self.workers else []
+        counted = {name for name, s in stats if s.load.workers}  # rows from their backends
+        own = [w for w in self.workers() if w.cs not in counted] if self.workers else []
         return Status(self.run, e.config_name, e.phase, e.test, self.cycle, e.phase_cycle,
                       e.action, float(e.reward), sum(self.recent) / max(1, len(self.recent)),
                       self.window, list(self.bins), [cs_status(n, s) for n, s in stats],
@@ -213,8 +214,9 @@ def _split(compute_ns: int, cycles: int, cycle_ms: float) -> tuple[float, float]
 
 
 def _backend_workers(name: str, load: BackendLoad) -> list[WorkerStatus]:
-    """Per-worker status of the workers a backend started itself (in-process fleets): alive
-    from the process, compute/communication split over the whole run."""
+    """Per-worker status of a backend's workers (an in-process fleet, or a coordinator in the
+    launcher): alive from the process or its token, compute/communication split over the
+    whole run."""
     n = max(1, load.cycles)
     total = load.backend_ns / n / 1e6
     return [WorkerStatus(name, w.worker, w.alive, *_split(w.compute_ns, n, total))

@@ -1,7 +1,10 @@
 # The paper's monolithic setup (section 4.4, Table 3; section 6: "300 classifiers on a
 # three-transputer configuration"): one CS-global of 300 rules in 3 partitions, the
 # coordinator (the MLprocess) holding one of them and 2 worker processes the others, each
-# answering it directly (star); the simulated world as a service, on this machine.
+# answering it directly (star); the simulated world as a service, on this machine.  The
+# coordinator runs inside the launcher, next to the experiment's loop (coordinator:
+# launcher: one round trip fewer per cycle; `coordinator: process` gives it its own process,
+# which a fleet with a checkpoint section needs).
 run: paper-monolithic
 output: out/deploy/paper-monolithic
 replications: 1
@@ -10,7 +13,7 @@ curve_bin: 50
 hosts:
   local: {address: 127.0.0.1}
 zenoh:
-  base_port: 17400          # launcher 17400, environment 17401, coordinator 17402, workers ...
+  base_port: 17400          # launcher 17400, environment 17401, workers 17402, 17403
 environment:
   kind: world
   host: local
@@ -23,6 +26,7 @@ classifier_systems:
     message_list: 1
     workers: 3
     coordinator_slice: true
+    coordinator: launcher
     topology: star
     host: local
 schedule:
