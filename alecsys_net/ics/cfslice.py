@@ -306,8 +306,12 @@ class CFSlice:
         memo = self._changed_memo
         if memo is not None and memo[:2] == (generation, self._generation):
             return memo[2]  # the cached lists made at one generation all ask the same
-        rows = np.unique(np.concatenate(self._changed[generation - self._log_base:]))
-        changed = None if rows.size * 8 > len(self.pop) else rows
+        logs = self._changed[generation - self._log_base:]
+        if sum(log.size for log in logs) * 8 > len(self.pop):  # a GA round: no np.unique of
+            changed = None  # its 20 % of the rows, when the answer can only be "match all"
+        else:
+            rows = np.unique(np.concatenate(logs))
+            changed = None if rows.size * 8 > len(self.pop) else rows
         self._changed_memo = (generation, self._generation, changed)
         return changed
 
