@@ -79,16 +79,28 @@ def two_hosts() -> Iterator[None]:
 
 
 @pytest.mark.usefixtures("two_hosts")
-def test_fleet_across_two_namespaces(process_group: ProcessGroup, tmp_path: Path) -> None:
-    fleet = load_fleet(FLEET)
+@pytest.mark.parametrize("coordinator", ["process", "launcher"])
+def test_fleet_across_two_namespaces(process_group: ProcessGroup, tmp_path: Path,
+                                     coordinator: str) -> None:
+    """The same run with the coordinator as its own process on host a, or inside the
+    launcher (which then connects to host b's workers itself)."""
+    path = FLEET
+    if coordinator == "launcher":
+        path = tmp_path / FLEET.name
+        path.write_text(FLEET.read_text().replace("    host: a                  # the "
+                                                  "coordinator\n", "    host: a\n"
+                                                  "    coordinator: launcher\n"))
+    fleet = load_fleet(path)
+    assert fleet.classifier_systems["global"].in_launcher == (coordinator == "launcher")
     agent_ep = fleet.hosts["b"].agent
     assert agent_ep is not None
     agent = process_group.spawn_cmd(["ip", "netns", "exec", NS, sys.executable, "-u", "-m",
                                      "alecsys_net.cli", "host", "--name", "b", "--listen",
                                      agent_ep, "--insecure"])  # a private veth link
     process_group.wait_for_line(agent, r"host agent b ready", timeout=30)
-    done = subprocess.run([sys.executable, "-m", "alecsys_net.cli", "launch", str(FLEET),
-                           "--quick", "--json", "--out", str(tmp_path)], capture_output=True,
+    done = subprocess.run([sys.executable, "-m", "alecsys_net.cli", "launch", str(path),
+                           "--quick", "--json", "--out", str(tmp_path / "out")],
+                          capture_output=True,
                           text=True, timeout=120, start_new_session=True)
     assert done.returncode == 0, done.stderr[-3000:] + process_group.output(agent)
     doc = json.loads(done.stdout)
@@ -97,7 +109,7 @@ def test_fleet_across_two_namespaces(process_group: ProcessGroup, tmp_path: Path
     experiment = quick(fleet.experiment)
     local = run_one(experiment.configs[0], 0, experiment.seed, EngineSpec("inprocess", 3),
                     experiment.curve_bin)
-    full = json.loads((tmp_path / "results.json").read_text())
+    full = json.loads((tmp_path / "out" / "results.json").read_text())
     assert full["runs"][0]["P"] == local.P
     assert doc["population_sha256"] == local.population_sha256
     wait_until(lambda: not leftover_pids(fleet.run), 10, f"processes of {fleet.run} left")
