@@ -28,9 +28,9 @@ from alecsys_net.deploy.fleet_checkpoint import (
     RunMeta,
     checkpoint_from_file,
 )
-from alecsys_net.deploy.held_cs import held_cs
+from alecsys_net.deploy.held_cs import HeldCoordinator, held_cs
 from alecsys_net.deploy.remote_cs import RemoteCS
-from alecsys_net.deploy.schema import Fleet
+from alecsys_net.deploy.schema import CSDeploy, Fleet
 from alecsys_net.deploy.spawner import LocalSpawner, RemoteSpawner, Spawner
 from alecsys_net.deploy.startup import (
     LaunchError,
@@ -452,7 +452,10 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
             assert fleet.checkpoint is not None
             supervisor = stack.enter_context(_supervised(Supervisor(
                 transport, run, commands, local, store, fleet.checkpoint.every, list(kills),
-                say, startup_timeout, manifest, agents, placement)))
+                say, startup_timeout, manifest, agents, placement,
+                {name: _held_starter(transport, run, cs, started[name], startup_timeout,
+                                     initial.get(name), store.root.resolve())
+                 for name, cs in held.items()})))
         stack.callback(_stop_all, [*spawners.values(), local])
         stack.callback(transport.declare_liveliness(keys.launcher(run)).close)
         if supervisor is not None:
@@ -483,12 +486,16 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
 
         engine = FleetEngine(transport, run, started)
         engine.supervisor = supervisor
-        for name, cs in held.items():
-            try:
-                engine.held[name] = stack.enter_context(contextlib.closing(held_cs(
-                    transport, run, cs, *started[name], startup_timeout, initial.get(name))))
-            except Exception as err:
-                raise LaunchError(explain(err, [local, *spawners.values()])) from err
+        try:  # the coordinators inside the launcher, over their running workers
+            if supervisor is not None:
+                supervisor.start_held()  # journaled and recovered as coordinator processes
+            else:  # driven directly by the runner
+                for name, cs in held.items():
+                    engine.held[name] = stack.enter_context(contextlib.closing(held_cs(
+                        transport, run, cs, *started[name], startup_timeout,
+                        initial.get(name))))
+        except Exception as err:
+            raise LaunchError(explain(err, [local, *spawners.values()])) from err
         observer = stack.enter_context(_telemetry(
             transport, run, (out or fleet.output) / RECORDING, sinks, local)) \
             if telemetry else None
@@ -510,6 +517,19 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
             timing.checkpoint_s = round(supervisor.saver.checkpoint_s, 4)
             timing.recoveries = [r.as_dict() for r in supervisor.recoveries]
     return result, timing
+
+
+def _held_starter(transport: Transport, run: str, cs: CSDeploy, started: tuple[ICSParams, int],
+                  startup_timeout: float, initial: Path | None, checkpoint_root: Path
+                  ) -> Callable[[str | None], HeldCoordinator]:
+    """How the supervisor builds (and rebuilds) a coordinator inside the launcher: from a
+    checkpoint folder, else from the ``initial:`` folder or the seed."""
+
+    def start(folder: str | None) -> HeldCoordinator:
+        return HeldCoordinator(transport, run, cs, *started, startup_timeout,
+                               initial if folder is None else Path(folder), checkpoint_root)
+
+    return start
 
 
 @contextlib.contextmanager

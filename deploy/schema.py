@@ -298,14 +298,6 @@ def parse_fleet(text: str, file: str = "<yaml>") -> Fleet:
             f"must be true or false, got {parallel!r}")
     output = Path(string(doc.get("output", f"out/deploy/{run}"), where.child("output", doc)))
     checkpoint = _checkpoint(doc.get("checkpoint"), output, where.child("checkpoint", doc))
-    held = [n for n, c in css.items() if c.in_launcher]
-    if checkpoint is not None and held:
-        node = doc["classifier_systems"]
-        raise where.child("classifier_systems", doc).child(held[0], node).child(
-            "coordinator", node[held[0]]).error(
-            "coordinator: launcher cannot be recovered yet (a lost worker restarts its "
-            "coordinator's process from a checkpoint): remove the checkpoint section or use "
-            "coordinator: process")
     if checkpoint is not None and env.kind == "robot-bridge":
         raise where.child("checkpoint", doc).error(
             "a robot-bridge environment cannot be checkpointed: recovery rewinds the "

@@ -108,8 +108,7 @@ def test_view_port_in_use_is_one_line(capsys: Any, tmp_path: Path) -> None:
 def test_kill_is_checked_against_the_fleet_before_start(tmp_path: Path, capsys: Any,
                                                         kill: str, needle: str) -> None:
     fleet = tmp_path / "fleet.yaml"
-    text = FLEET.read_text().replace("    coordinator: launcher\n", "")  # recoverable
-    fleet.write_text(text + "\ncheckpoint: {every: 50}\n")
+    fleet.write_text(FLEET.read_text() + "\ncheckpoint: {every: 50}\n")
     assert run(["launch", str(fleet), "--quick", "--out", str(tmp_path / "o"),
                 "--kill", kill]) == 2
     one_line_error(capsys, f"--kill {kill}", needle)

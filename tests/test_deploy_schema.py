@@ -123,12 +123,6 @@ MALFORMED = {
     "coordinator-place-unknown": (_bad("    workers: 3", "    workers: 3\n    coordinator: host"),
                                   ["bad.yaml:15: classifier_systems.global.coordinator",
                                    "must be one of process, launcher, got 'host'"]),
-    "coordinator-in-launcher-with-checkpoint": (
-        _bad("    workers: 3", "    workers: 3\n    coordinator: launcher")
-        + "checkpoint: {every: 50}\n",
-        ["bad.yaml:15: classifier_systems.global.coordinator",
-         "coordinator: launcher cannot be recovered",
-         "coordinator: process"]),
 }
 
 

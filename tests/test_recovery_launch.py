@@ -33,11 +33,14 @@ pytestmark = pytest.mark.zenoh
 
 def fleet_yaml(folder: Path, cycles: int = 300, test: int = 100, every: int = 50,
                population: int = 120, extra_zenoh: str = "",
-               coordinator_slice: bool = False) -> tuple[Path, str]:
+               coordinator_slice: bool = False, coordinator: str = "process"
+               ) -> tuple[Path, str]:
     """A 4-worker monolithic fleet on free loopback ports (with ``coordinator_slice`` the
-    coordinator holds partition 0 and three worker processes the rest); (file, run name)."""
+    coordinator holds partition 0 and three worker processes the rest; ``coordinator``:
+    its own process or inside the launcher); (file, run name)."""
     run = f"rec{secrets.token_hex(3)}"
-    roles = ["launcher", "environment", "coordinator.global",
+    roles = ["launcher", "environment",
+             *(["coordinator.global"] if coordinator == "process" else []),
              *(f"worker.global.{i}" for i in range(int(coordinator_slice), 4))]
     eps = "\n".join(f"    {r}: tcp/127.0.0.1:{free_port()}" for r in roles)
     text = f"""run: {run}
@@ -50,7 +53,7 @@ environment: {{kind: world}}
 architecture: monolithic
 classifier_systems:
   global: {{population: {population}, workers: 4, topology: tree:2,
-           coordinator_slice: {str(coordinator_slice).lower()}}}
+           coordinator_slice: {str(coordinator_slice).lower()}, coordinator: {coordinator}}}
 checkpoint: {{every: {every}, dir: {folder}/ckpt}}
 schedule:
   - {{name: learn, cycles: {cycles}, learn: [global], rp: global}}
@@ -143,8 +146,30 @@ def test_a_coordinator_holding_a_slice_checkpoints_and_restores_it(tmp_path: Pat
     wait_gone(run)
 
 
-def test_launcher_killed_then_resumed(tmp_path: Path) -> None:
-    path, run = fleet_yaml(tmp_path)
+@pytest.mark.parametrize("coordinator_slice", [False, True])
+def test_a_coordinator_in_the_launcher_recovers_its_lost_workers(
+        tmp_path: Path, coordinator_slice: bool) -> None:
+    """``coordinator: launcher``: a lost worker stops the coordinator in the launcher; the
+    workers restart from the checkpoint, the coordinator is rebuilt from it, the journal is
+    replayed, and the run is the in-process one."""
+    path, run = fleet_yaml(tmp_path, cycles=250, coordinator_slice=coordinator_slice,
+                           coordinator="launcher")
+    done = alecsys("launch", str(path), "--json", "--no-telemetry",
+                   "--kill", "worker:global.1@120", "--kill", "worker:global.3@220")
+    assert done.returncode == 0, done.stderr[-3000:]
+    doc = json.loads(done.stdout)
+    same_result(doc, in_process(path))
+    rec = doc["recoveries"]
+    assert [r["process"] for r in rec] == ["worker.global.1", "worker.global.3"]
+    assert [r["rolled_back_to"] for r in rec] == [100, 200]
+    assert all(r["replayed"] > 0 for r in rec)
+    assert doc["launch"][0]["processes"] == 5 - coordinator_slice  # environment + workers
+    wait_gone(run)
+
+
+@pytest.mark.parametrize("coordinator", ["process", "launcher"])
+def test_launcher_killed_then_resumed(tmp_path: Path, coordinator: str) -> None:
+    path, run = fleet_yaml(tmp_path, coordinator=coordinator)
     killed = alecsys("launch", str(path), "--json", "--no-telemetry", "--kill", "launcher@230")
     assert killed.returncode == -9, killed.stderr[-3000:]
     wait_gone(run)  # PR_SET_PDEATHSIG: the whole fleet died with its launcher

@@ -3,8 +3,7 @@
 # coordinator (the MLprocess) holding one of them and 2 worker processes the others, each
 # answering it directly (star); the simulated world as a service, on this machine.  The
 # coordinator runs inside the launcher, next to the experiment's loop (coordinator:
-# launcher: one round trip fewer per cycle; `coordinator: process` gives it its own process,
-# which a fleet with a checkpoint section needs).
+# launcher: one round trip fewer per cycle; `coordinator: process` gives it its own process).
 run: paper-monolithic
 output: out/deploy/paper-monolithic
 replications: 1

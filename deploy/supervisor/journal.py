@@ -8,7 +8,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 from alecsys_net.deploy.fleet_checkpoint import Entry
 from alecsys_net.deploy.messages import ErrorReply
@@ -49,13 +49,28 @@ class Journal:
         self.count += 1
 
 
+class LocalCoordinator(Protocol):
+    """A coordinator inside the launcher (``coordinator: launcher``): it answers the same
+    request bytes as a coordinator process, called directly."""
+
+    def call(self, payload: bytes) -> bytes: ...
+
+    def close(self) -> None:
+        """Stop its workers and release the session's subscriptions it holds."""
+
+
 @dataclass
 class Unit:
-    """The processes restarted together: a coordinator and its workers, or the environment."""
+    """The processes restarted together: a coordinator and its workers, or the environment;
+    for a coordinator inside the launcher, its workers (and ``local``, rebuilt with them)."""
 
     name: str
     roles: list[str]
     ready_key: str
+    start_local: Callable[[str | None], LocalCoordinator] | None = None
+    """A coordinator inside the launcher: builds it from a checkpoint folder (None: from the
+    start) once its workers were (re)started."""
+    local: LocalCoordinator | None = None
     lock: threading.RLock = field(default_factory=threading.RLock)
     gen: int = 0
     ready: bool = True

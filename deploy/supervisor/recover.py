@@ -30,6 +30,7 @@ from alecsys_net.deploy.supervisor.journal import (
     FAIL_WAIT,
     MAX_RECOVERIES,
     Journal,
+    LocalCoordinator,
     RecoveryError,
     Unit,
 )
@@ -58,7 +59,9 @@ class Supervisor:
                  say: Callable[[str], None], startup_timeout: float = 60.0,
                  resumed: Manifest | None = None,
                  remote: Mapping[str, RemoteSpawner] | None = None,
-                 placement: Mapping[str, str] | None = None) -> None:
+                 placement: Mapping[str, str] | None = None,
+                 held: Mapping[str, Callable[[str | None], LocalCoordinator]] | None = None
+                 ) -> None:
         self.transport, self.run, self.commands, self.local = transport, run, commands, local
         self.remote = dict(remote or {})
         """Host agents by host name."""
@@ -75,6 +78,9 @@ class Supervisor:
                 cs = role.split(".", 1)[1]
                 self.units[f"cs.{cs}"] = Unit(f"cs.{cs}", [r for r in commands if r in (
                     role,) or r.startswith(f"worker.{cs}.")], keys.cs_ready(run, cs))
+        for cs, start in (held or {}).items():  # coordinators inside the launcher
+            self.units[f"cs.{cs}"] = Unit(f"cs.{cs}", [r for r in commands if r.startswith(
+                f"worker.{cs}.")], keys.cs_ready(run, cs), start_local=start)
         self.journals: dict[str, Journal] = {}
         for name, mark in self.manifest.units.items():
             self.journals[name] = Journal(store.read_journal(name, mark.journal,
@@ -120,9 +126,34 @@ class Supervisor:
         self.monitor.watch()
         self.saver.write_manifest()
 
+    def start_held(self) -> None:
+        """Build every coordinator inside the launcher, from its checkpoint when resuming
+        (its workers run: they were started with the others)."""
+        for unit in self.units.values():
+            if unit.start_local is not None:
+                unit.local = unit.start_local(self._folder_of(unit))
+
+    def _folder_of(self, unit: Unit) -> str | None:
+        mark = self.manifest.units.get(unit.name)
+        return None if mark is None else mark.folder
+
     def close(self) -> None:
-        """Stop reporting losses (the fleet is being stopped)."""
+        """Stop reporting losses (the fleet is being stopped), then stop the coordinators
+        inside the launcher (and so their workers)."""
         self.monitor.close()
+        for unit in self.units.values():
+            if unit.local is not None:
+                unit.local.close()
+                unit.local = None
+
+    def _send(self, unit: Unit, key: str, payload: bytes, timeout: float) -> bytes:
+        """A request to ``unit``: through the transport, or to its coordinator inside the
+        launcher."""
+        if unit.start_local is None:
+            return self.transport.request(key, payload, timeout)
+        if unit.local is None:
+            raise AlecsysError(f"{unit.name}: its coordinator is not running")
+        return unit.local.call(payload)
 
     def shutdown(self) -> None:
         """After every process was stopped: end the thread that started replacements."""
@@ -147,7 +178,7 @@ class Supervisor:
                 if unit.failure is not None:
                     self.recover(unit)
                 try:
-                    reply = self.transport.request(key, payload, timeout)
+                    reply = self._send(unit, key, payload, timeout)
                     check(reply)
                 except Exception:
                     if unit.failed.wait(FAIL_WAIT):
@@ -203,6 +234,9 @@ class Supervisor:
         return [unit.name]
 
     def _restart(self, unit: Unit) -> None:
+        if unit.start_local is not None:
+            self._restart_held(unit)
+            return
         watch = self.transport.watch_liveliness(unit.ready_key)
         try:
             unit.ready = False
@@ -245,6 +279,26 @@ class Supervisor:
         finally:
             watch.close()
 
+    def _restart_held(self, unit: Unit) -> None:
+        """A coordinator inside the launcher and its workers: the coordinator is closed, the
+        workers killed and started from the checkpoint, and the coordinator built again
+        from it (waiting for the workers' tokens as at start-up)."""
+        assert unit.start_local is not None
+        unit.ready = False
+        unit.gen += 1
+        if unit.local is not None:
+            unit.local.close()
+            unit.local = None
+        self.monitor.kill(unit.roles)
+        unit.failure = None
+        unit.failed.clear()
+        for role in unit.roles:  # from the long-lived thread: see `_restart`
+            self._spawner.submit(self.monitor.spawn, role, self.restore_argv(role)).result()
+            self.monitor.wait_exit(role)
+        unit.local = unit.start_local(self._folder_of(unit))
+        unit.ready = True
+        self.saver.write_manifest()
+
     def _restore_and_replay(self, unit: Unit) -> int:
         replayed = 0
         for name in self._journals_of(unit):
@@ -253,7 +307,7 @@ class Supervisor:
                 self._restore_world(name)
             for what, request, reply in j.pending:
                 key = self._key(name, what)
-                again = self.transport.request(key, request, 120.0)
+                again = self._send(unit, key, request, 120.0)
                 if again != reply:
                     raise RecoveryError(f"{name}: replayed request {replayed} gave another "
                                         f"reply than before the loss (not exact)")
