@@ -4,8 +4,10 @@ Per replication (each has its own seeds, so its own processes and key namespace
 ``<run>-r<i>``): check that the local ports are free, open the launcher's Zenoh peer (it
 connects to the environment, to every coordinator and to every host agent), hold the
 launcher token, start the environment service, every worker and every coordinator (locally
-or through the host agents), wait for their liveliness tokens, run the experiment runner's
-`run_one` over `RemoteCS` clients and `WorldClient`s, and stop everything, whatever happened.
+or through the host agents; a ``coordinator: launcher`` one runs in this process, over its
+workers), wait for their liveliness tokens, run the experiment runner's `run_one` over
+`RemoteCS` clients (or the held classifier systems) and `WorldClient`s, and stop everything,
+whatever happened.
 """
 
 from __future__ import annotations
