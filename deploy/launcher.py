@@ -122,6 +122,11 @@ def check_kills(fleet: Fleet, experiment: Experiment, kills: Sequence[Kill]) -> 
     steps = sum(p.cycles for p in experiment.configs[0].phases)
     for kill in kills:
         given = f"--kill {kill.role.replace('.', ':', 1)}@{kill.cycle}"
+        cs = fleet.classifier_systems.get(kill.role.removeprefix("coordinator."))
+        if kill.role.startswith("coordinator.") and cs is not None and cs.in_launcher:
+            raise LaunchError(f"{given}: {fleet.file}: the coordinator of {cs.name!r} runs "
+                              f"inside the launcher (coordinator: launcher): kill the "
+                              f"launcher or one of its workers")
         if kill.role not in fleet.processes:
             roles = ", ".join(sorted(fleet.processes))
             raise LaunchError(f"{given}: {fleet.file} has no process {kill.role!r} (its "

@@ -104,6 +104,7 @@ def test_view_port_in_use_is_one_line(capsys: Any, tmp_path: Path) -> None:
     ("worker:nope.0@10", "has no process 'worker.nope.0'"),
     ("coordinator:play@10", "has no process 'coordinator.play'"),
     ("environment@400", "the first replication has 400 world steps (0..399)"),
+    ("coordinator:global@10", "the coordinator of 'global' runs inside the launcher"),
 ])
 def test_kill_is_checked_against_the_fleet_before_start(tmp_path: Path, capsys: Any,
                                                         kill: str, needle: str) -> None:
