@@ -119,6 +119,37 @@ def test_nominations_round_trip_to_the_codecs_values(msg: NominationsMsg) -> Non
     same(decode_fleet(data, UP_TYPES), decode(encode(msg), NominationsMsg))
 
 
+def _narrowest(top: int) -> int:
+    return next(w for w in (1, 2, 4, 8) if top < 1 << (8 * w))
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.sampled_from([1, 6, 8, 9, 16, 17, 32, 33, 64]), st.data())
+def test_rule_masks_travel_in_the_narrowest_width(bits: int, data: st.DataObject) -> None:
+    """Children's parents and nominated parents' rules take 1, 2, 4 or 8 bytes a mask,
+    whichever holds the message's largest, and come back as the same u64 values."""
+    masks = st.integers(0, 2**bits - 1)
+    rules = st.builds(Rule, masks, masks, masks, masks, masks)
+    specs = data.draw(st.lists(st.builds(ChildSpec, I64, I64, rules, rules, I64, st.booleans(),
+                                         st.booleans(), F64, I64, I64), min_size=1, max_size=4))
+    children = Children.of(specs)
+    cycle = CycleMsg(1, CycleDown(2, (3,), None, children))
+    wire = encode_fleet(cycle)
+    same(decode_fleet(wire, DOWN_TYPES), decode(encode(cycle), CycleMsg))
+    width = _narrowest(int(np.concatenate([children.parent_a, children.parent_b]).max()))
+    bare = encode_fleet(CycleMsg(1, CycleDown(2, (3,), None, NO_CHILDREN)))
+    assert len(wire) == len(bare) + children.size * (layout.CHILD.itemsize + 10 * width)
+    parent_rules = np.array([spec.parent_a for spec in specs], np.uint64)
+    n = len(specs)
+    nominations = NominationsMsg(4, Nominations(
+        np.arange(n), np.zeros(n), np.ones(n), parent_rules, np.arange(1), np.zeros(1), 0, 0,
+        0.0, 0, None, 0.0), 0)
+    wire = encode_fleet(nominations)
+    same(decode_fleet(wire, UP_TYPES), decode(encode(nominations), NominationsMsg))
+    assert len(wire) == struct.calcsize("<BBBBqIIqqdqdq") + n * (24 + 5 * _narrowest(
+        int(parent_rules.max()))) + 16
+
+
 def test_float_bits_survive() -> None:
     odd = [-0.0, 5e-324, float("inf"), np.nextafter(1.0, 2.0).item(), float("nan")]
     msg = CycleMsg(1, CycleDown(2, (1,), Credit(1, [1] * 5, odd, [True] * 5), NO_CHILDREN))
@@ -186,18 +217,18 @@ def _nominations_bytes() -> bytes:
 CYCLE, UP, NOMINATIONS = _cycle_bytes(), _up_bytes(), _nominations_bytes()
 HEAD = struct.calcsize("<BBBBqqqIII")
 WINNER = HEAD + 8 * 2 + 16 * 2  # the first credit.winner byte
-SECOND = len(CYCLE) - layout.CHILD.itemsize + 2 * 8 + 2 * 40 + 8  # its flag "second"
+SECOND = len(CYCLE) - 10 - layout.CHILD.itemsize + 3 * 8  # its flag "second" (1-byte masks)
 
 
 @pytest.mark.parametrize("data, types, message", [
     (CYCLE[:3], DOWN_TYPES, r"fixed layout: payload of 3 bytes is shorter than its 4-byte"),
-    (CYCLE[:-1], DOWN_TYPES, r"^CycleMsg \(fixed layout v2\): payload has \d+ bytes, its "
+    (CYCLE[:-1], DOWN_TYPES, r"^CycleMsg \(fixed layout v3\): payload has \d+ bytes, its "
                              r"header needs \d+$"),
     (CYCLE + b"\0", DOWN_TYPES, r"payload has \d+ bytes, its header needs"),
     (CYCLE[:20], DOWN_TYPES, r"payload has 20 bytes, its header needs 40"),
-    (UP[:-3], UP_TYPES, r"^UpMsg \(fixed layout v2\): payload has"),
+    (UP[:-3], UP_TYPES, r"^UpMsg \(fixed layout v3\): payload has"),
     (_poke(CYCLE, 2, LAYOUT_VERSION + 1), DOWN_TYPES,
-     r"layout version mismatch: got 3, expected 2"),
+     r"layout version mismatch: got 4, expected 3"),
     (_poke(CYCLE, 1, 9), DOWN_TYPES, r"unknown message kind 9"),
     (UP, DOWN_TYPES, r"expected CycleMsg or .*, got UpMsg \(fixed layout\)"),
     (CYCLE, UP_TYPES, r"expected UpMsg or .*, got CycleMsg \(fixed layout\)"),
@@ -205,9 +236,10 @@ SECOND = len(CYCLE) - layout.CHILD.itemsize + 2 * 8 + 2 * 40 + 8  # its flag "se
     (_poke(CYCLE, 3, 0), DOWN_TYPES, r"credit fields set without the credit flag"),
     (_poke(UP, 3, 4), UP_TYPES, r"unknown flags 0x04"),
     (_poke(UP, 3, 1), UP_TYPES, r"payload has \d+ bytes, its header needs"),  # no weakest
-    (NOMINATIONS[:-8], UP_TYPES, r"^NominationsMsg \(fixed layout v2\): payload has"),
+    (NOMINATIONS[:-8], UP_TYPES, r"^NominationsMsg \(fixed layout v3\): payload has"),
     (_poke(NOMINATIONS, 3, 0), UP_TYPES, r"payload has \d+ bytes, its header needs"),
-    (_poke(NOMINATIONS, 3, 2), UP_TYPES, r"unknown flags 0x02"),
+    (_poke(NOMINATIONS, 3, 8), UP_TYPES, r"unknown flags 0x08"),
+    (_poke(NOMINATIONS, 3, 1 | 2 << 1), UP_TYPES, r"payload has \d+ bytes, its header"),
     (NOMINATIONS, DOWN_TYPES, r"got NominationsMsg \(fixed layout\)"),
     (_poke(CYCLE, WINNER, 2), DOWN_TYPES, r"credit.winner holds bytes other than 0 and 1"),
     (_poke(CYCLE, SECOND, 7), DOWN_TYPES,

@@ -24,11 +24,13 @@ Python types the codec yields (ints, floats, bools, tuples, the exchange NamedTu
 floats travel as their float64 bits, so a run is the same bit for bit whichever way its
 messages went.
 
-    kind 1, CycleMsg:  header  <BBBB qqq III   magic kind version flags(bit 0: credit)
-                                              seq cycle credit_cycle, counts of messages,
-                                              credit entries, children
+    kind 1, CycleMsg:  header  <BBBB qqq III   magic kind version flags(bit 0: credit,
+                                              bits 1-2: rule width) seq cycle
+                                              credit_cycle, counts of messages, credit
+                                              entries, children
                        messages u64[m], credit gid i64[c], delta f64[c], winner u8[c],
-                       children CHILD[n] (a numpy record each)
+                       children CHILD[n] (a numpy record each, without the parents),
+                       parent_a uW[n, 5], parent_b uW[n, 5]
     kind 2, UpMsg:     header  <BBBB qqqqqqq II  magic kind version flags(bit 0: weakest)
                                               seq cycle energy_fx active size
                                               compute_ns_max bad_payloads, counts of
@@ -36,16 +38,22 @@ messages went.
                        candidates (f64 i64 f64 i64 u64)[n], compute_ns_each i64[e, 2],
                        with the flag: weakest (f64 i64)
     kind 3, NominationsMsg:  header  <BBBB qII qqdqdq  magic kind version flags(bit 0:
-                                              max_variance_rule) seq, counts of parents and
+                                              max_variance_rule, bits 1-2: rule width)
+                                              seq, counts of parents and
                                               weak rules, variance_sum_fx variance_count
                                               max_variance max_variance_gid
                                               max_variance_strength bad_payloads
                        parent_gid i64[n], parent_key f64[n], parent_strength f64[n],
-                       parent_rules u64[n, 5], weak_gid i64[w], weak_strength f64[w],
+                       parent_rules uW[n, 5], weak_gid i64[w], weak_strength f64[w],
                        with the flag: max_variance_rule u64[5]
 
+uW: the rule masks in the narrowest of 1, 2, 4 or 8 bytes that holds every mask of the
+message (`_RULE_WIDTHS`, by the code in flags bits 1-2).  A rule of k bits has masks below
+2^k, so a GA round's 200,000 children of a k = 6 classifier system carry 10 bytes of parents
+each instead of 80.
+
 Version 2 added the UpMsg's weakest rule (`CycleUp.weakest`, a covering round without its
-round trip) and the NominationsMsg.
+round trip) and the NominationsMsg; version 3 the narrow rule masks.
 """
 
 from __future__ import annotations
@@ -82,11 +90,15 @@ FIXED = os.environ.get(LAYOUT_ENV, "fixed") != "codec"
 
 MAGIC = 0xC1
 """First byte of a fixed-layout payload: a byte msgpack never uses."""
-LAYOUT_VERSION = 2
+LAYOUT_VERSION = 3
 """Version of the layouts below; bump it when either changes."""
 _KIND_CYCLE, _KIND_UP, _KIND_NOMINATIONS = 1, 2, 3
 _FLAG_CREDIT = 1
 _FLAG_MAX_VARIANCE_RULE = 1
+_WIDTH_SHIFT, _WIDTH_FLAGS = 1, 0b110
+"""Where a CycleMsg's or NominationsMsg's rule width code sits in its flags."""
+_RULE_WIDTHS = (8, 1, 2, 4)
+"""Bytes per rule mask on the wire, by width code."""
 _FLAG_WEAKEST = 1
 _WEAKEST = "dq"
 """The UpMsg's weakest rule: strength, gid."""
@@ -96,12 +108,13 @@ _CYCLE = struct.Struct("<BBBBqqqIII")
 _UP = struct.Struct("<BBBBqqqqqqqII")
 _NOMINATIONS = struct.Struct("<BBBBqIIqqdqdq")
 
-CHILD = np.dtype([("position_gid", "<i8"), ("child_gid", "<i8"), ("parent_a", "<u8", (5,)),
-                  ("parent_b", "<u8", (5,)), ("crossover_point", "<i8"), ("second", "u1"),
-                  ("mutate", "u1"), ("strength", "<f8"), ("mutespec_position", "<i8"),
-                  ("mutespec_value", "<i8")])
-"""One child (a row of `Children`); `parent_a`/`parent_b` are a rule's five masks."""
+CHILD = np.dtype([("position_gid", "<i8"), ("child_gid", "<i8"), ("crossover_point", "<i8"),
+                  ("second", "u1"), ("mutate", "u1"), ("strength", "<f8"),
+                  ("mutespec_position", "<i8"), ("mutespec_value", "<i8")])
+"""One child (a row of `Children`) but its parents, which follow all children's records as
+two arrays of rule masks (``parent_a``, ``parent_b``: five masks a rule)."""
 _CHILD_FIELDS = Children._fields
+_PARENTS = ("parent_a", "parent_b")
 _CANDIDATE = "dqdqQ"
 """One auction Candidate: eff_bid, gid, bid, action, matched."""
 _CANDIDATE_SIZE = struct.calcsize("<" + _CANDIDATE)
@@ -145,20 +158,36 @@ def _encode_cycle(msg: CycleMsg) -> bytes:
         if not n_credit == len(credit.delta) == len(credit.winner):
             raise ValueError("credit lists differ in length")
         values += [*credit.gid, *credit.delta, *map(_bit, credit.winner)]
-    out = _CYCLE.pack(MAGIC, _KIND_CYCLE, LAYOUT_VERSION, flags, msg.seq, down.cycle,
-                      credit_cycle, len(down.messages), n_credit, down.children.size) \
-        + struct.pack(_cycle_body(len(down.messages), n_credit), *values)
+    code, parents = 0, b""
     if down.children.size:
-        out += _children_bytes(down.children)
-    return out
+        code, parents = _narrow(np.concatenate([down.children.parent_a,
+                                                down.children.parent_b]))
+    body = struct.pack(_cycle_body(len(down.messages), n_credit), *values)
+    head = _CYCLE.pack(MAGIC, _KIND_CYCLE, LAYOUT_VERSION, flags | code << _WIDTH_SHIFT,
+                       msg.seq, down.cycle, credit_cycle, len(down.messages), n_credit,
+                       down.children.size)
+    if not down.children.size:
+        return head + body
+    return b"".join([head, body, _children_bytes(down.children), parents])
 
 
 def _children_bytes(children: Children) -> bytes:
     """The CHILD records, filled a column at a time (a GA round at 10^6 rules has 200,000)."""
     out = np.empty(children.size, dtype=CHILD)
     for name, column in zip(_CHILD_FIELDS, children, strict=True):
-        out[name] = column
+        if name not in _PARENTS:
+            out[name] = column
     return out.tobytes()
+
+
+def _narrow(rules: np.ndarray) -> tuple[int, bytes]:
+    """(width code, bytes) of rule masks in the narrowest width that holds them all
+    (ValueError for a mask beyond 64 bits: the codec then carries the message)."""
+    masks = _as_u64(rules)
+    top = int(masks.max()) if masks.size else 0
+    code, width = min(((c, w) for c, w in enumerate(_RULE_WIDTHS) if top >> (8 * w) == 0),
+                      key=lambda cw: cw[1])
+    return code, masks.astype(f"<u{width}").tobytes()
 
 
 def _bit(flag: object) -> int:
@@ -187,27 +216,38 @@ def _encode_nominations(msg: NominationsMsg) -> bytes:
     if nom.max_variance_rule is not None:
         rule = np.array(nom.max_variance_rule, np.uint64)  # OverflowError beyond 64 bits
         flags, extra = _FLAG_MAX_VARIANCE_RULE, _rules_bytes(rule)
-    head = _NOMINATIONS.pack(MAGIC, _KIND_NOMINATIONS, LAYOUT_VERSION, flags, msg.seq,
+    code, parent_rules = _narrow(nom.parent_rules)
+    head = _NOMINATIONS.pack(MAGIC, _KIND_NOMINATIONS, LAYOUT_VERSION,
+                             flags | code << _WIDTH_SHIFT, msg.seq,
                              len(nom.parent_gid), len(nom.weak_gid), nom.variance_sum_fx,
                              nom.variance_count, nom.max_variance, nom.max_variance_gid,
                              nom.max_variance_strength, msg.bad_payloads)
     arrays = [_exact(nom.parent_gid, "<i8"), _exact(nom.parent_key, "<f8"),
               _exact(nom.parent_strength, "<f8")]
     tail = [_exact(nom.weak_gid, "<i8"), _exact(nom.weak_strength, "<f8")]
-    return b"".join([head, *arrays, _rules_bytes(nom.parent_rules), *tail, extra])
+    return b"".join([head, *arrays, parent_rules, *tail, extra])
 
 
 def _exact(values: np.ndarray, dtype: str) -> bytes:
     """The array's bytes in ``dtype``, refusing (ValueError) any value that would change."""
+    return _converted(values, dtype).tobytes()
+
+
+def _converted(values: np.ndarray, dtype: str) -> np.ndarray:
     out = np.asarray(values).astype(dtype)
     if not np.array_equal(out, values, equal_nan=out.dtype.kind == "f"):
         raise ValueError(f"a value does not fit {dtype}")
-    return out.tobytes()
+    return out
+
+
+def _as_u64(rules: np.ndarray) -> np.ndarray:
+    """Rule masks as u64 (ValueError for a mask beyond 64 bits)."""
+    return _converted(rules, "<u8")
 
 
 def _rules_bytes(rules: np.ndarray) -> bytes:
     """Rule rows as u64 (ValueError for a mask beyond 64 bits: the codec then carries them)."""
-    return _exact(rules, "<u8")
+    return _as_u64(rules).tobytes()
 
 
 
@@ -272,12 +312,13 @@ def _bools(raw: bytes, at: int, count: int, what: str) -> list[bool]:
 
 def _decode_cycle(raw: bytes) -> CycleMsg:
     _, _, _, flags, seq, cycle, credit_cycle, n_msg, n_credit, n_child = _header(
-        raw, _CYCLE, _FLAG_CREDIT)
+        raw, _CYCLE, _FLAG_CREDIT | _WIDTH_FLAGS)
     if not flags & _FLAG_CREDIT and (credit_cycle or n_credit):
         raise _Bad("credit fields set without the credit flag")
     at = _CYCLE.size
     body = 8 * n_msg + 17 * n_credit
-    _check_size(raw, at + body + CHILD.itemsize * n_child)
+    width = _width(flags)
+    _check_size(raw, at + body + (CHILD.itemsize + 10 * width) * n_child)
     values = struct.unpack_from(f"<{n_msg}Q{n_credit}q{n_credit}d", raw, at)
     credit = None
     if flags & _FLAG_CREDIT:
@@ -286,16 +327,30 @@ def _decode_cycle(raw: bytes) -> CycleMsg:
                         list(values[n_msg + n_credit:]), winner)
     children = NO_CHILDREN
     if n_child:
-        children = _children(np.frombuffer(raw, CHILD, n_child, at + body))
+        at += body
+        records = np.frombuffer(raw, CHILD, n_child, at)
+        parents = _masks(raw, at + CHILD.itemsize * n_child, 2 * n_child, width)
+        children = _children(records, parents[:n_child], parents[n_child:])
     return CycleMsg(seq, CycleDown(cycle, values[:n_msg], credit, children))
 
 
-def _children(a: np.ndarray) -> Children:
+def _width(flags: int) -> int:
+    return _RULE_WIDTHS[(flags & _WIDTH_FLAGS) >> _WIDTH_SHIFT]
+
+
+def _masks(raw: bytes, at: int, rules: int, width: int) -> np.ndarray:
+    """``rules`` rules of five masks of ``width`` bytes at ``at``, as u64[rules, 5]."""
+    return np.frombuffer(raw, f"<u{width}", 5 * rules, at).astype(np.uint64).reshape(rules, 5)
+
+
+def _children(a: np.ndarray, parent_a: np.ndarray, parent_b: np.ndarray) -> Children:
     for flag in ("second", "mutate"):
         if a[flag].max() > 1:
             raise _Bad(f"children.{flag} holds bytes other than 0 and 1")
-    return Children(*(a[name] == 1 if name in ("second", "mutate") else
-                      a[name].astype(a.dtype[name].base.newbyteorder("="))
+    parents = {"parent_a": parent_a, "parent_b": parent_b}
+    return Children(*(parents[name] if name in parents else a[name] == 1
+                      if name in ("second", "mutate") else
+                      a[name].astype(a.dtype[name].newbyteorder("="))
                       for name in _CHILD_FIELDS))
 
 
@@ -316,9 +371,10 @@ def _decode_up(raw: bytes) -> UpMsg:
 
 def _decode_nominations(raw: bytes) -> NominationsMsg:
     (_, _, _, flags, seq, n, w, var_sum, var_count, max_var, max_gid, max_strength,
-     bad) = _header(raw, _NOMINATIONS, _FLAG_MAX_VARIANCE_RULE)
+     bad) = _header(raw, _NOMINATIONS, _FLAG_MAX_VARIANCE_RULE | _WIDTH_FLAGS)
     has_rule = bool(flags & _FLAG_MAX_VARIANCE_RULE)
-    _check_size(raw, _NOMINATIONS.size + 64 * n + 16 * w + 40 * has_rule)
+    width = _width(flags)
+    _check_size(raw, _NOMINATIONS.size + (24 + 5 * width) * n + 16 * w + 40 * has_rule)
     at = _NOMINATIONS.size
 
     def take(dtype: str, count: int) -> np.ndarray:
@@ -328,7 +384,8 @@ def _decode_nominations(raw: bytes) -> NominationsMsg:
         return out
 
     parent_gid, parent_key, parent_strength = take("<i8", n), take("<f8", n), take("<f8", n)
-    parent_rules = take("<u8", 5 * n).reshape(n, 5)
+    parent_rules = _masks(raw, at, n, width)
+    at += 5 * width * n
     weak_gid, weak_strength = take("<i8", w), take("<f8", w)
     max_rule = Rule(*take("<u8", 5).tolist()) if has_rule else None
     nominations = Nominations(parent_gid, parent_key, parent_strength, parent_rules, weak_gid,
