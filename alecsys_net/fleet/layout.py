@@ -185,9 +185,8 @@ def _narrow(rules: np.ndarray) -> tuple[int, bytes]:
     (ValueError for a mask beyond 64 bits: the codec then carries the message)."""
     masks = _as_u64(rules)
     top = int(masks.max()) if masks.size else 0
-    code, width = min(((c, w) for c, w in enumerate(_RULE_WIDTHS) if top >> (8 * w) == 0),
-                      key=lambda cw: cw[1])
-    return code, masks.astype(f"<u{width}").tobytes()
+    width = next(w for w in sorted(_RULE_WIDTHS) if top >> (8 * w) == 0)
+    return _RULE_WIDTHS.index(width), masks.astype(f"<u{width}").tobytes()
 
 
 def _bit(flag: object) -> int:
