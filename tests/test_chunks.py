@@ -102,8 +102,9 @@ def test_oversized_requests_and_replies_are_refused_by_name(
 
 @pytest.mark.zenoh
 def test_a_low_latency_fleet_with_messages_over_64_kb_stays_exact() -> None:
-    """GA rounds of 3,000 rules: nominations, the children's broadcast and the gather are all
-    well over 64 KB, which broke the low-latency link before they travelled in parts."""
+    """GA rounds of 3,000 rules replacing half of them: nominations, the children's broadcast
+    (1,500 children of 60 bytes: the rule masks travel narrow) and the gather are all over
+    64 KB, which broke the low-latency link before they travelled in parts."""
     from test_distributed import run_actions
 
     from alecsys_net.fleet.layout import encode_fleet
@@ -115,7 +116,7 @@ def test_a_low_latency_fleet_with_messages_over_64_kb_stays_exact() -> None:
     from alecsys_net.workers.local import zenoh_fleet
 
     seed, cycles = 4, 300
-    params = mux_params(2, population=3000, steady_window=4, ga_share=0.2, life_tax=0.0)
+    params = mux_params(2, population=3000, steady_window=4, ga_share=0.5, life_tax=0.0)
     reference = in_process_cs(params, seed, 2)
     want = run_actions(reference, seed, cycles)
     assert reference.state.ga_rounds > 0
