@@ -19,7 +19,7 @@ import os
 import shutil
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -503,8 +503,11 @@ def launch_run(fleet: Fleet, config: RunConfig, rep: int, base_seed: int, curve_
                         initial.get(name))))
         except Exception as err:
             raise LaunchError(explain(err, [local, *spawners.values()])) from err
+        first_partition = {name: cs.partitions.start
+                           for name, cs in fleet.classifier_systems.items()}
         observer = stack.enter_context(_telemetry(
-            transport, run, (out or fleet.output) / RECORDING, sinks, local)) \
+            transport, run, (out or fleet.output) / RECORDING, sinks, local,
+            first_partition)) \
             if telemetry else None
         progress = stack.enter_context(
             contextlib.closing(PhaseProgress(config, f"replication {rep}")))
@@ -556,7 +559,7 @@ def _stop_all(spawners: list[Spawner]) -> None:
 
 @contextlib.contextmanager
 def _telemetry(transport: Transport, run: str, recording: Path, sinks: Sequence[Sink],
-               local: LocalSpawner) -> Iterator[TelemetryObserver]:
+               local: LocalSpawner, first: Mapping[str, int]) -> Iterator[TelemetryObserver]:
     """The replication's observer: its statuses published, recorded in ``recording`` and
     handed to ``sinks``, with the coordinators' CS status merged in; closed on exit."""
     publisher = TelemetryPublisher(transport, run)
@@ -564,21 +567,24 @@ def _telemetry(transport: Transport, run: str, recording: Path, sinks: Sequence[
     feed = CSFeed(transport, run)
     try:
         yield TelemetryObserver(run, [publisher, recorder, *sinks],
-                                workers=lambda: _workers(local), merge=feed.merge)
+                                workers=lambda: _workers(local, first), merge=feed.merge)
     finally:
         feed.close()
         publisher.close()
         recorder.close()
 
 
-def _workers(local: LocalSpawner) -> list[WorkerStatus]:
+def _workers(local: LocalSpawner, first: Mapping[str, int]) -> list[WorkerStatus]:
     """Every locally started worker, alive unless it exited (remote hosts' workers are not
-    polled: that would be a network request per status)."""
+    polled: that would be a network request per status).  Numbered as their coordinators
+    number them, by topology index: ``worker.<cs>.<partition>`` is index partition - the
+    CS's first worker partition (``first``: 1 when the coordinator holds partition 0)."""
     out = []
     for role, proc in list(local.procs.items()):
         if role.startswith("worker."):
-            _, cs, index = role.split(".")
-            out.append(WorkerStatus(cs, int(index), proc.poll() is None))
+            _, cs, partition = role.split(".")
+            out.append(WorkerStatus(cs, int(partition) - first.get(cs, 0),
+                                    proc.poll() is None))
     return out
 
 

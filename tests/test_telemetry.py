@@ -314,3 +314,21 @@ def test_observer_reads_stats_and_never_gathers_a_remote_population() -> None:
     assert got[0].workers == []                       # in-process partitions: no workers
     assert len(got[0].rules) == 10 and got[0].rules[0].startswith("near: ")
     assert local.stats().cycle == 1 and local.stats().local
+
+
+def test_launched_worker_rows_are_numbered_as_their_coordinator_numbers_them() -> None:
+    """``worker.<cs>.<partition>`` becomes topology index partition - first partition, the
+    index a coordinator's `CSTelemetry` uses, so `merge_cs` pairs the right rows (with
+    ``coordinator_slice`` the processes hold partitions 1.., their indices are 0..)."""
+    from types import SimpleNamespace
+
+    from alecsys_net.deploy.launcher import _workers
+
+    def proc(code: int | None) -> SimpleNamespace:
+        return SimpleNamespace(poll=lambda: code)
+
+    local: Any = SimpleNamespace(procs={"environment": proc(None), "worker.global.1": proc(None),
+                                        "worker.global.2": proc(-9), "worker.play.0": proc(None)})
+    rows = _workers(local, {"global": 1, "play": 0})
+    assert [(w.cs, w.index, w.alive) for w in rows] == [("global", 0, True),
+                                                        ("global", 1, False), ("play", 0, True)]
