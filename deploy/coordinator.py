@@ -54,7 +54,7 @@ from alecsys_net.net import keys
 from alecsys_net.net.codec import DecodeError, decode, encode
 from alecsys_net.net.keys import FleetKeys, cs_status_key
 from alecsys_net.net.procs import stop_on_signals
-from alecsys_net.net.transport import Receive, Sample
+from alecsys_net.net.transport import Receive, Sample, Transport
 from alecsys_net.store import folder as ckfolder
 from alecsys_net.telemetry.observe import CoordinatorTelemetry
 from alecsys_net.telemetry.sinks import TelemetryPublisher
@@ -107,9 +107,11 @@ class CoordinatorService:
         """The last `HoldCheckpointRequest`'s (seq, files), until the next one; replaced
         whole, so the chunk server (another thread) reads a consistent pair."""
 
-    def resume_at(self, seq: int, last_reply: bytes) -> None:
-        """Continue after request ``seq`` (restored from its checkpoint)."""
-        self.seq, self.last_reply = seq, last_reply
+    def resume_at(self, checkpoint: fleet_checkpoint.CSCheckpoint) -> None:
+        """Continue after the request that wrote ``checkpoint`` (a repeat of it gets that
+        request's reply again)."""
+        self.seq = checkpoint.seq
+        self.last_reply = encode(CheckpointReply(checkpoint.seq, checkpoint.state.cycle))
 
     def handle(self, sample: Sample) -> bytes:
         try:
@@ -196,10 +198,36 @@ def _exit_now(signum: int, frame: FrameType | None) -> None:
     raise SystemExit(128 + signum)
 
 
-def _own_slice(cfg: CoordinatorConfig) -> CFSlice:
-    """Partition 0: the checkpoint's ``slice-0`` when restoring, else the seed's rules."""
-    path = None if cfg.restore is None else Path(cfg.restore) / ckfolder.slice_name(0)
-    return coordinator_partition(cfg.params, cfg.seed, cfg.partitions, path)
+def coordinated_cs(transport: Transport, keys: FleetKeys, topology: Topology, params: ICSParams,
+                   seed: int, partitions: int, hold_slice: bool, restore: str | Path | None,
+                   startup_timeout: float
+                   ) -> tuple[ClassifierSystem, fleet_checkpoint.CSCheckpoint | None]:
+    """The classifier system a coordinator serves, over its running workers (waits for
+    them), from the seed or from the checkpoint folder ``restore`` (returned too, read and
+    checked); with ``hold_slice`` it holds partition 0 itself (the checkpoint's ``slice-0``
+    when restoring).  Both ``alecsys coordinator`` and a coordinator inside the launcher
+    build it here.  Closing it stops the workers."""
+    restored = None if restore is None else \
+        fleet_checkpoint.read_cs_checkpoint(str(restore), params, seed, partitions)
+    local: CFSlice | None = None
+    if hold_slice:
+        local = coordinator_partition(params, seed, partitions, None if restore is None
+                                      else Path(restore) / ckfolder.slice_name(0))
+    backend = DistributedBackend(transport, keys, topology, params,
+                                 startup_timeout=startup_timeout, local=local)
+    try:
+        cs = ClassifierSystem(params, seed, backend, None if restored is None else restored.state)
+    except BaseException:
+        backend.close()
+        raise
+    if restored is not None:
+        cs.frozen = restored.frozen
+    return cs, restored
+
+
+def workers_up(cs: ClassifierSystem) -> set[int]:
+    """The topology indices of the coordinator's workers that run (for its telemetry)."""
+    return {w.worker for w in cs.stats().load.workers if w.alive}
 
 
 def run_coordinator(cfg: CoordinatorConfig) -> int:
@@ -215,30 +243,20 @@ def run_coordinator(cfg: CoordinatorConfig) -> int:
     zcfg = fleet_zenoh_config((cfg.listen,), tuple(cfg.workers_at), cfg.low_latency,
                               receive=cfg.receive)
     with ZenohTransport(zcfg) as transport:
-        restored = None
-        if cfg.restore is not None:
-            restored = fleet_checkpoint.read_cs_checkpoint(cfg.restore, cfg.params, cfg.seed,
-                                                           cfg.partitions)
-        backend = DistributedBackend(transport, FleetKeys(cfg.run, cfg.cs),
-                                     Topology.parse(cfg.topology, len(cfg.workers_at)),
-                                     cfg.params, startup_timeout=cfg.startup_timeout,
-                                     local=_own_slice(cfg) if cfg.hold_slice else None)
+        cs, restored = coordinated_cs(transport, FleetKeys(cfg.run, cfg.cs),
+                                      Topology.parse(cfg.topology, len(cfg.workers_at)),
+                                      cfg.params, cfg.seed, cfg.partitions, cfg.hold_slice,
+                                      cfg.restore, cfg.startup_timeout)
         stop_on_signals(stop)
         try:
-            cs = ClassifierSystem(cfg.params, cfg.seed, backend,
-                                  None if restored is None else restored.state)
-            if restored is not None:
-                cs.frozen = restored.frozen
             publisher = TelemetryPublisher(transport, cfg.run, cs_status_key(cfg.run, cfg.cs))
-            telemetry = CoordinatorTelemetry(
-                cfg.run, cfg.cs, cs, publisher,
-                alive=lambda: {i for i, up in enumerate(backend.workers_alive()) if up})
+            telemetry = CoordinatorTelemetry(cfg.run, cfg.cs, cs, publisher,
+                                             alive=lambda: workers_up(cs))
             service = CoordinatorService(cs, stop, telemetry.after_cycle)
             if cfg.checkpoint_root is not None:
                 service.checkpoint_root = Path(cfg.checkpoint_root)
             if restored is not None:
-                service.resume_at(restored.seq, encode(CheckpointReply(restored.seq,
-                                                                       restored.state.cycle)))
+                service.resume_at(restored)
             server = transport.serve(keys.cs_call(cfg.run, cfg.cs), service.handle)
             chunks = transport.serve(keys.cs_checkpoint(cfg.run, cfg.cs), service.chunk)
             token = transport.declare_liveliness(keys.cs_ready(cfg.run, cfg.cs))
@@ -251,7 +269,7 @@ def run_coordinator(cfg: CoordinatorConfig) -> int:
                 server.close()
                 publisher.close()
         finally:
-            backend.close()
+            cs.close()
     print(f"coordinator {cfg.cs}: {why}", file=sys.stderr, flush=True)
     return 0 if why in ("stopped", "launcher gone") else 1
 

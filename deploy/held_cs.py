@@ -16,22 +16,17 @@ import contextlib
 import threading
 from pathlib import Path
 
-from alecsys_net.deploy.coordinator import CoordinatorService
-from alecsys_net.deploy.fleet_checkpoint import CSCheckpoint, read_cs_checkpoint
-from alecsys_net.deploy.messages import CheckpointReply
+from alecsys_net.deploy.coordinator import CoordinatorService, coordinated_cs, workers_up
+from alecsys_net.deploy.fleet_checkpoint import CSCheckpoint
 from alecsys_net.deploy.schema import CSDeploy
-from alecsys_net.fleet.backend import DistributedBackend
 from alecsys_net.fleet.topology import Topology
 from alecsys_net.ics.classifier_system import ClassifierSystem
 from alecsys_net.ics.params import ICSParams
 from alecsys_net.net import keys
-from alecsys_net.net.codec import encode
 from alecsys_net.net.keys import FleetKeys, cs_status_key
 from alecsys_net.net.transport import Sample, Transport
-from alecsys_net.store import folder as ckfolder
 from alecsys_net.telemetry.observe import CoordinatorTelemetry
 from alecsys_net.telemetry.sinks import TelemetryPublisher
-from alecsys_net.workers.local import coordinator_partition
 
 
 def held_cs(transport: Transport, run: str, cs: CSDeploy, params: ICSParams, seed: int,
@@ -39,31 +34,15 @@ def held_cs(transport: Transport, run: str, cs: CSDeploy, params: ICSParams, see
     """The classifier system ``cs`` of run ``run`` over its running worker processes (waits
     for them as ``alecsys coordinator`` does); ``restore`` is a checkpoint folder its
     workers were started from.  Closing it stops the workers."""
-    restored = None if restore is None else \
-        read_cs_checkpoint(str(restore), params, seed, cs.workers)
-    return _build(transport, run, cs, params, seed, startup_timeout, restore, restored)
+    return _coordinated(transport, run, cs, params, seed, startup_timeout, restore)[0]
 
 
-def _build(transport: Transport, run: str, cs: CSDeploy, params: ICSParams, seed: int,
-           startup_timeout: float, restore: Path | None, restored: CSCheckpoint | None
-           ) -> ClassifierSystem:
-    processes = cs.workers - cs.coordinator_slice
-    local = None
-    if cs.coordinator_slice:
-        local = coordinator_partition(params, seed, cs.workers, None if restore is None
-                                      else restore / ckfolder.slice_name(0))
-    backend = DistributedBackend(transport, FleetKeys(run, cs.name),
-                                 Topology.parse(cs.topology.spec, processes), params,
-                                 startup_timeout=startup_timeout, local=local)
-    try:
-        system = ClassifierSystem(params, seed, backend,
-                                  None if restored is None else restored.state)
-    except BaseException:
-        backend.close()
-        raise
-    if restored is not None:
-        system.frozen = restored.frozen
-    return system
+def _coordinated(transport: Transport, run: str, cs: CSDeploy, params: ICSParams, seed: int,
+                 startup_timeout: float, restore: Path | None
+                 ) -> tuple[ClassifierSystem, CSCheckpoint | None]:
+    topology = Topology.parse(cs.topology.spec, cs.workers - cs.coordinator_slice)
+    return coordinated_cs(transport, FleetKeys(run, cs.name), topology, params, seed,
+                          cs.workers, cs.coordinator_slice, restore, startup_timeout)
 
 
 class HeldCoordinator:
@@ -74,18 +53,16 @@ class HeldCoordinator:
     def __init__(self, transport: Transport, run: str, cs: CSDeploy, params: ICSParams,
                  seed: int, startup_timeout: float, restore: Path | None,
                  checkpoint_root: Path) -> None:
-        restored = None if restore is None else \
-            read_cs_checkpoint(str(restore), params, seed, cs.workers)
-        system = _build(transport, run, cs, params, seed, startup_timeout, restore, restored)
+        system, restored = _coordinated(transport, run, cs, params, seed, startup_timeout,
+                                        restore)
         self._key = keys.cs_call(run, cs.name)
         self._publisher = TelemetryPublisher(transport, run, cs_status_key(run, cs.name))
-        telemetry = CoordinatorTelemetry(run, cs.name, system, self._publisher, alive=lambda: {
-            w.worker for w in system.stats().load.workers if w.alive})
+        telemetry = CoordinatorTelemetry(run, cs.name, system, self._publisher,
+                                         alive=lambda: workers_up(system))
         self.service = CoordinatorService(system, threading.Event(), telemetry.after_cycle)
         self.service.checkpoint_root = checkpoint_root
         if restored is not None:
-            self.service.resume_at(restored.seq, encode(CheckpointReply(
-                restored.seq, restored.state.cycle)))
+            self.service.resume_at(restored)
 
     def call(self, payload: bytes) -> bytes:
         return self.service.handle(Sample(self._key, payload))
