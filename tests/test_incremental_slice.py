@@ -62,6 +62,7 @@ def test_incremental_slice_equals_eager(seed: int, partitions: int, message_list
                                         monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(cfslice, "_WEAK_POOL_SIZE", 0)  # small pools: many rebuilds
     monkeypatch.setattr(cfslice, "_CHANGE_LOG_SIZE", 3)  # the log forgets: full re-matches
+    monkeypatch.setattr(cfslice, "_TAX_CHUNK", 16)  # the life tax's pass in many chunks
     params = ICSParams(k=7, tag_bits=2, effector_bits=3, message_list=message_list,
                        population=180, cover=True, steady_window=4, life_tax=life_tax,
                        active_threshold=threshold)
@@ -79,6 +80,28 @@ def test_incremental_slice_equals_eager(seed: int, partitions: int, message_list
     assert lazy.state.cover_rounds + lazy.state.ga_rounds > 0  # children rewrote rows
     assert lazy.population().sha256() == eager.population().sha256()
     assert lazy.state == eager.state  # after the flush: credit may be pending in one only
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 64, 999])
+def test_life_tax_pass_in_chunks_equals_one_pass(chunk: int,
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """The whole-population pass gives the same strengths, fixed-point energy, active set and
+    weak flags however it is chunked (it runs in cache-sized chunks at 10^6 rules)."""
+    params = ICSParams(k=7, tag_bits=2, effector_bits=3, population=1000, life_tax=0.003)
+    whole, chunked = (CFSlice(params, 5, random_population(params, 5, np.arange(1000)))
+                      for _ in range(2))
+    for s in (whole, chunked):
+        s.pop.strength[:] = np.linspace(-20.0, 40.0, 1000) ** 2 / 30.0 - 3.0
+        s._low_bound = 0.25
+    whole._all_strengths_changed(0.997)
+    monkeypatch.setattr(cfslice, "_TAX_CHUNK", chunk)
+    chunked._all_strengths_changed(0.997)
+    assert np.array_equal(whole.pop.strength, chunked.pop.strength)
+    assert np.array_equal(whole.fixed, chunked.fixed)
+    assert np.array_equal(whole.pop.active, chunked.pop.active)
+    assert np.array_equal(whole._low, chunked._low)
+    assert (whole.energy_fx, whole.n_active) == (chunked.energy_fx, chunked.n_active)
+    assert 0 < chunked.n_active < 1000 and chunked.bookkeeping_mismatches() == []
 
 
 def test_weak_pool_stays_small_when_many_rules_tie() -> None:

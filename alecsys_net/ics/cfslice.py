@@ -71,8 +71,8 @@ class CFSlice:
         """`_low` was recomputed for every row (the life tax) since `_pool` was listed: the
         pool, its count and `_listed` are listed from `_low` when a nomination needs them, not
         in every taxed cycle (an O(rules) pass that most cycles never use)."""
-        self._scratch = np.empty(len(population))
-        """A buffer for the fixed-point strengths of every row (no allocation per cycle)."""
+        self._scratch = np.empty(min(len(population), _TAX_CHUNK))
+        """A buffer for one chunk's fixed-point strengths (no allocation per cycle)."""
         self.n_active = int(np.count_nonzero(population.active))
         """The size of the active set, kept up to date (no O(rules) count per cycle)."""
         self.fixed = self._fixed(population.strength)
@@ -355,8 +355,7 @@ class CFSlice:
         if p.life_tax:
             if taxed.size:
                 strength[taxed] *= 1.0 - p.bid_tax
-            strength *= 1.0 - p.life_tax
-            self._all_strengths_changed()  # O(rules), see docs/distributed.md
+            self._all_strengths_changed(1.0 - p.life_tax)  # O(rules), docs/distributed.md
         elif taxed.size + len(touched) <= _SCALAR_BIDS_UP_TO:
             factor = 1.0 - p.bid_tax
             for row in taxed.tolist():
@@ -368,17 +367,36 @@ class CFSlice:
                 strength[taxed] *= 1.0 - p.bid_tax
                 self._strength_changed(taxed)
 
-    def _all_strengths_changed(self) -> None:
-        """`_strength_changed` for every row (the life tax): whole-array passes, the fixed
-        point computed in a kept buffer, the weak pool listed only when next needed."""
-        pop, buf = self.pop, self._scratch
-        np.multiply(pop.strength, FIXED_POINT_SCALE, out=buf)
-        np.rint(buf, out=self.fixed, casting="unsafe")  # `_fixed`'s integers, in one pass
-        self.energy_fx = int(self.fixed.sum())
-        np.greater_equal(pop.strength, self.params.active_threshold, out=pop.active)
-        self.n_active = int(np.count_nonzero(pop.active))
-        np.less_equal(pop.strength, self._low_bound, out=self._low)
+    def _all_strengths_changed(self, factor: float | None = None) -> None:
+        """`_strength_changed` for every row, after multiplying every strength by ``factor``
+        (the life tax).  One pass of chunks small enough to stay in a core's cache: at 10^6
+        rules whole-array passes are memory-bound (docs/distributed.md).  The weak pool is
+        listed only when next needed."""
+        pop, n = self.pop, len(self.pop)
+        if n <= _TAX_CHUNK:
+            self.energy_fx, self.n_active = self._retax(pop.strength, self.fixed, pop.active,
+                                                        self._low, factor)
+        else:
+            self.energy_fx = self.n_active = 0
+            for start in range(0, n, _TAX_CHUNK):
+                part = slice(start, start + _TAX_CHUNK)
+                energy, active = self._retax(pop.strength[part], self.fixed[part],
+                                             pop.active[part], self._low[part], factor)
+                self.energy_fx += energy
+                self.n_active += active
         self._pool_stale = True
+
+    def _retax(self, strength: np.ndarray, fixed: np.ndarray, active: np.ndarray,
+               low: np.ndarray, factor: float | None) -> tuple[int, int]:
+        """One chunk of `_all_strengths_changed`: its energy and active count."""
+        if factor is not None:
+            strength *= factor
+        buf = self._scratch[:len(strength)]
+        np.multiply(strength, FIXED_POINT_SCALE, out=buf)
+        np.rint(buf, out=fixed, casting="unsafe")  # `_fixed`'s integers
+        np.greater_equal(strength, self.params.active_threshold, out=active)
+        np.less_equal(strength, self._low_bound, out=low)
+        return int(fixed.sum()), int(np.count_nonzero(active))
 
     def _strength_changed(self, rows: np.ndarray) -> None:
         """Update the exact energy and the active set for the (distinct) rows whose strength
@@ -491,6 +509,8 @@ _WEAK_POOL_SIZE = 1024
 _WEAK_POOL_GROWTH = 16
 """A pool this many times `_WEAK_POOL_SIZE` is rebuilt too: rules drift under its bound as
 they pay taxes, and a nomination costs O(pool)."""
+_TAX_CHUNK = 65536
+"""Rows per chunk of the whole-population pass (512 KB of float64: fits a core's L2)."""
 _SCALAR_BIDS_UP_TO = 48
 """Trigger sets up to this size are bid in Python floats (numpy's per-call cost dominates)."""
 
