@@ -31,7 +31,10 @@ without it, as before).
         [--rounds 3] [--seconds 4 | --cycles WARM TIMED] [--config NAME]
 
 `--scaling` measures instead 1 and 2 workers at L = 1 and L = 4 (today's configuration, or
-`--config`), all four interleaved in each round, and prints each pair's 2-vs-1 ratio (issue 17:
+`--config`; with a coordinator-slice configuration, as `alecsys mux --workers N` defaults to
+for 2-4 workers, the 2-partition fleet is the coordinator's slice and one worker process, and
+the 1-partition fleet one worker process holding every rule), all four interleaved in each
+round, and prints each pair's 2-vs-1 ratio (issue 17:
 >= 1.5x at L = 1, >= 1.8x at L = 4).  `--cycles WARM TIMED` times cycles WARM .. WARM + TIMED
 instead of `--seconds`: at 10^6 rules a GA round takes seconds, and a time window holds one
 or none by chance.  `--task` defaults to `mux` for the configuration table
@@ -41,6 +44,7 @@ and to `cover` for `--scaling` (as measured since issue 17 was filed).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import time
 from collections.abc import Callable
@@ -246,7 +250,10 @@ def scaling(task: Task, rules: int, rounds: int, seconds: float, warmup: float,
     results: dict[tuple[int, int], list[Sample]] = {run: [] for run in runs}
     for r in range(rounds):
         for m, w in runs:
-            s = measure(cfg, task, task.params(rules, m), w, seconds, warmup, cycles_window)
+            # one partition has no second one for the coordinator to hold: one remote worker
+            # holds it all, as `alecsys mux --workers 1` does
+            fleet = cfg if w > 1 else dataclasses.replace(cfg, coordinator_slice=False)
+            s = measure(fleet, task, task.params(rules, m), w, seconds, warmup, cycles_window)
             results[(m, w)].append(s)
             print(f"round {r + 1} L={m} workers={w}: {s.cps:,.1f} cycles/s, "
                   f"{s.cpu_ms:.3f} CPU ms/cycle, {s.rounds} GA or covering rounds", flush=True)
@@ -284,9 +291,9 @@ def main() -> None:
     parser.add_argument("--scaling", action="store_true",
                         help="1 vs 2 workers at L = 1 and 4 instead (--rules defaults to 10^6)")
     parser.add_argument("--config", default=CONFIGS[0].name,
-                        choices=[c.name for c in CONFIGS if not c.coordinator_slice
-                                 and not c.inprocess],
-                        help="--scaling: the configuration of both fleets (default today's)")
+                        choices=[c.name for c in CONFIGS if not c.inprocess],
+                        help="--scaling: the configuration of both fleets (default today's; "
+                        "with a coordinator slice, the 1-worker fleet has none)")
     parser.add_argument("--warmup", type=float, default=None,
                         help="warm-up seconds per run (default: min(1, seconds / 3); "
                         "3 with --scaling, so that the match cache fills)")
