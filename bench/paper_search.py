@@ -5,7 +5,8 @@ strength, P(#) or the GA share, and docs/design.md leaves them open.  This draws
 sets, measures Table 1's R&P ML=1 with each on a tuning seed, then re-measures the best ones on
 other tuning seeds: a real gain survives there, while a lucky draw falls back to the mean.  It
 prints both tables (mean test P, and how many runs end below 0.8: the runs are bimodal).
-docs/experiments.md keeps the result ("The shared parameters: a random search").
+docs/experiments.md keeps the result ("Table 1 under the paper profile: no GA round, three
+ways to fail, and a random search").
 
     python bench/paper_search.py [--draws 120] [--runs 20] [--seed 1000]
                                  [--validate 1001 1002] [--top 8] [--jobs 2]
@@ -29,7 +30,7 @@ from alecsys_net.experiments.spec import Experiment, RunConfig, load_experiment
 BUILTIN = Path(experiments_package.__file__).parent / "builtin"
 CONFIG = "rp-ml1"
 LOW = 0.8
-"""A run below this is one of the failed mode (docs/experiments.md, "Table 1's play-cs")."""
+"""A run below this is in the failing mode of the bimodal runs (docs/experiments.md)."""
 
 Params = dict[str, Any]
 

@@ -374,20 +374,20 @@ class CFSlice:
         listed only when next needed."""
         pop, n = self.pop, len(self.pop)
         if n <= _TAX_CHUNK:
-            self.energy_fx, self.n_active = self._retax(pop.strength, self.fixed, pop.active,
-                                                        self._low, factor)
+            self.energy_fx, self.n_active = self._rescan_chunk(
+                pop.strength, self.fixed, pop.active, self._low, factor)
         else:
             self.energy_fx = self.n_active = 0
             for start in range(0, n, _TAX_CHUNK):
                 part = slice(start, start + _TAX_CHUNK)
-                energy, active = self._retax(pop.strength[part], self.fixed[part],
-                                             pop.active[part], self._low[part], factor)
+                energy, active = self._rescan_chunk(pop.strength[part], self.fixed[part],
+                                                    pop.active[part], self._low[part], factor)
                 self.energy_fx += energy
                 self.n_active += active
         self._pool_stale = True
 
-    def _retax(self, strength: np.ndarray, fixed: np.ndarray, active: np.ndarray,
-               low: np.ndarray, factor: float | None) -> tuple[int, int]:
+    def _rescan_chunk(self, strength: np.ndarray, fixed: np.ndarray, active: np.ndarray,
+                      low: np.ndarray, factor: float | None) -> tuple[int, int]:
         """One chunk of `_all_strengths_changed`: its energy and active count."""
         if factor is not None:
             strength *= factor
