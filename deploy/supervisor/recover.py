@@ -76,11 +76,11 @@ class Supervisor:
         for role in commands:
             if role.startswith("coordinator."):
                 cs = role.split(".", 1)[1]
-                self.units[f"cs.{cs}"] = Unit(f"cs.{cs}", [r for r in commands if r in (
-                    role,) or r.startswith(f"worker.{cs}.")], keys.cs_ready(run, cs))
+                self.units[f"cs.{cs}"] = Unit(f"cs.{cs}", _cs_roles(commands, cs),
+                                              keys.cs_ready(run, cs))
         for cs, start in (held or {}).items():  # coordinators inside the launcher
-            self.units[f"cs.{cs}"] = Unit(f"cs.{cs}", [r for r in commands if r.startswith(
-                f"worker.{cs}.")], keys.cs_ready(run, cs), start_local=start)
+            self.units[f"cs.{cs}"] = Unit(f"cs.{cs}", _cs_roles(commands, cs),
+                                          keys.cs_ready(run, cs), start_local=start)
         self.journals: dict[str, Journal] = {}
         for name, mark in self.manifest.units.items():
             self.journals[name] = Journal(store.read_journal(name, mark.journal,
@@ -142,9 +142,7 @@ class Supervisor:
         inside the launcher (and so their workers)."""
         self.monitor.close()
         for unit in self.units.values():
-            if unit.local is not None:
-                unit.local.close()
-                unit.local = None
+            _close_local(unit)
 
     def _send(self, unit: Unit, key: str, payload: bytes, timeout: float) -> bytes:
         """A request to ``unit``: through the transport, or to its coordinator inside the
@@ -247,11 +245,7 @@ class Supervisor:
                 watch.recv(timeout=0.05)
             unit.failure = None
             unit.failed.clear()
-            for role in unit.roles:
-                # from one long-lived thread: PR_SET_PDEATHSIG fires when the *thread* that
-                # started a child ends (a phase thread of parallel training does)
-                self._spawner.submit(self.monitor.spawn, role, self.restore_argv(role)).result()
-                self.monitor.wait_exit(role)
+            self._respawn(unit)
             remote = [self.monitor.proc_key(r) for r in unit.roles if r in self.placement]
             seen: set[str] = set()
             deadline = time.monotonic() + self.startup_timeout
@@ -286,18 +280,22 @@ class Supervisor:
         assert unit.start_local is not None
         unit.ready = False
         unit.gen += 1
-        if unit.local is not None:
-            unit.local.close()
-            unit.local = None
+        _close_local(unit)
         self.monitor.kill(unit.roles)
         unit.failure = None
         unit.failed.clear()
-        for role in unit.roles:  # from the long-lived thread: see `_restart`
-            self._spawner.submit(self.monitor.spawn, role, self.restore_argv(role)).result()
-            self.monitor.wait_exit(role)
+        self._respawn(unit)
         unit.local = unit.start_local(self._folder_of(unit))
         unit.ready = True
         self.saver.write_manifest()
+
+    def _respawn(self, unit: Unit) -> None:
+        """Start the unit's processes from the checkpoint, from one long-lived thread:
+        PR_SET_PDEATHSIG fires when the *thread* that started a child ends (a phase thread
+        of parallel training does)."""
+        for role in unit.roles:
+            self._spawner.submit(self.monitor.spawn, role, self.restore_argv(role)).result()
+            self.monitor.wait_exit(role)
 
     def _restore_and_replay(self, unit: Unit) -> int:
         replayed = 0
@@ -339,3 +337,17 @@ class Supervisor:
             for name in sorted(self.manifest.units):
                 if name.startswith("world."):
                     self._restore_world(name)
+
+
+def _cs_roles(commands: Mapping[str, object], cs: str) -> list[str]:
+    """The processes of classifier system ``cs``'s unit, in start order: its coordinator
+    (none when it runs inside the launcher) and its workers."""
+    return [r for r in commands if r == f"coordinator.{cs}" or r.startswith(f"worker.{cs}.")]
+
+
+def _close_local(unit: Unit) -> None:
+    """Stop the unit's coordinator inside the launcher, if it runs one (and so its
+    workers)."""
+    if unit.local is not None:
+        unit.local.close()
+        unit.local = None
