@@ -183,7 +183,7 @@ def _children_bytes(children: Children) -> bytes:
 def _narrow(rules: np.ndarray) -> tuple[int, bytes]:
     """(width code, bytes) of rule masks in the narrowest width that holds them all
     (ValueError for a mask beyond 64 bits: the codec then carries the message)."""
-    masks = _as_u64(rules)
+    masks = _converted(rules, "<u8")
     top = int(masks.max()) if masks.size else 0
     width = next(w for w in sorted(_RULE_WIDTHS) if top >> (8 * w) == 0)
     return _RULE_WIDTHS.index(width), masks.astype(f"<u{width}").tobytes()
@@ -239,14 +239,9 @@ def _converted(values: np.ndarray, dtype: str) -> np.ndarray:
     return out
 
 
-def _as_u64(rules: np.ndarray) -> np.ndarray:
-    """Rule masks as u64 (ValueError for a mask beyond 64 bits)."""
-    return _converted(rules, "<u8")
-
-
 def _rules_bytes(rules: np.ndarray) -> bytes:
     """Rule rows as u64 (ValueError for a mask beyond 64 bits: the codec then carries them)."""
-    return _as_u64(rules).tobytes()
+    return _exact(rules, "<u8")
 
 
 
@@ -346,11 +341,12 @@ def _children(a: np.ndarray, parent_a: np.ndarray, parent_b: np.ndarray) -> Chil
     for flag in ("second", "mutate"):
         if a[flag].max() > 1:
             raise _Bad(f"children.{flag} holds bytes other than 0 and 1")
-    parents = {"parent_a": parent_a, "parent_b": parent_b}
-    return Children(*(parents[name] if name in parents else a[name] == 1
-                      if name in ("second", "mutate") else
-                      a[name].astype(a.dtype[name].newbyteorder("="))
-                      for name in _CHILD_FIELDS))
+    columns = {"parent_a": parent_a, "parent_b": parent_b,
+               "second": a["second"] == 1, "mutate": a["mutate"] == 1}
+    for name in _CHILD_FIELDS:
+        if name not in columns:
+            columns[name] = a[name].astype(a.dtype[name].newbyteorder("="))
+    return Children(*(columns[name] for name in _CHILD_FIELDS))
 
 
 def _decode_up(raw: bytes) -> UpMsg:
