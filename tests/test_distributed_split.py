@@ -22,7 +22,16 @@ from alecsys_net.ics.multiplexer import MuxTrainer, mux_params, stimulus
 from alecsys_net.net.procs import cpu_seconds
 from alecsys_net.net.transport import Receive
 from alecsys_net.testing import ProcessGroup
-from alecsys_net.workers.local import memory_fleet, small_fleet, zenoh_engine, zenoh_fleet
+from alecsys_net.workers.local import (
+    AUTO_TOPOLOGY,
+    memory_engine,
+    memory_fleet,
+    recommended_topology,
+    resolve_topology,
+    small_fleet,
+    zenoh_engine,
+    zenoh_fleet,
+)
 
 FAST = dict(population=60, steady_window=4, ga_share=0.2, p_mutation=0.05)
 TRAINER = MuxTrainer(2, 10.0, 5.0)
@@ -104,6 +113,22 @@ def test_small_fleets_default_to_the_coordinator_slice() -> None:
     assert [small_fleet(n, "tree:2") for n in (1, 2, 4, 5)] == [False, True, True, False]
     assert not small_fleet(4, "torus:2x2")
     assert zenoh_engine(3, "star").start is not zenoh_engine(3, "star", False).start
+
+
+def test_auto_topology_follows_the_documented_rule() -> None:
+    """A star while N partitions fit C cores with one to spare, else tree:2; a named
+    topology is kept; the engines resolve ``auto`` (and the run is the same either way:
+    every topology gives the same population, tested in test_distributed_exact.py)."""
+    assert [recommended_topology(n, cores=2) for n in (1, 2, 3, 4, 9)] == \
+        ["star", "star", "star", "tree:2", "tree:2"]
+    assert recommended_topology(9, cores=8) == "star"
+    assert resolve_topology("AUTO ", 3) == recommended_topology(3)
+    assert resolve_topology("torus:2x2", 4) == "torus:2x2"
+    assert memory_engine(5, "auto").topology == recommended_topology(5)
+    assert zenoh_engine(3, "auto").topology == recommended_topology(3)
+    from alecsys_net.cli.main import build_parser
+
+    assert build_parser().parse_args(["mux", "--workers", "3"]).topology == AUTO_TOPOLOGY
 
 
 def test_cpu_seconds_counts_this_process_and_live_children(

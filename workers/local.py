@@ -36,9 +36,10 @@ from alecsys_net.net.procs import loopback_endpoint, signal_and_reap
 from alecsys_net.net.transport import Receive, Transport
 from alecsys_net.workers.worker import Worker, WorkerConfig
 
-__all__ = ["WorkerProcesses", "WorkerThreads", "coordinator_partition", "memory_engine",
-           "memory_fleet", "memory_fleet_sliced", "run_name", "small_fleet", "worker_argv",
-           "zenoh_engine", "zenoh_fleet", "zenoh_fleet_sliced"]
+__all__ = ["AUTO_TOPOLOGY", "WorkerProcesses", "WorkerThreads", "coordinator_partition",
+           "memory_engine", "memory_fleet", "memory_fleet_sliced", "recommended_topology",
+           "resolve_topology", "run_name", "small_fleet", "worker_argv", "zenoh_engine",
+           "zenoh_fleet", "zenoh_fleet_sliced"]
 
 
 FLEET_RECEIVE: Receive = "blocking"
@@ -256,6 +257,28 @@ def _keys(name: str, run: str | None) -> FleetKeys:
     return FleetKeys(run or run_name(), name)
 
 
+AUTO_TOPOLOGY = "auto"
+"""The topology option's default: `recommended_topology` picks one for the fleet's size and
+this machine's cores."""
+
+
+def recommended_topology(partitions: int, cores: int | None = None) -> str:
+    """The topology docs/distributed.md ("Which topology for N partitions on C cores")
+    recommends: a star while N <= C + 1 (on so few cores the fleet is bound by CPU per
+    message, and a star sends each message once, one hop each way), else ``tree:2`` (the
+    coordinator's fan-out and the depth stay bounded).  ``cores``: this process's CPUs."""
+    cores = len(os.sched_getaffinity(0)) if cores is None else cores
+    return "star" if partitions <= cores + 1 else "tree:2"
+
+
+def resolve_topology(topology: str, partitions: int) -> str:
+    """``topology`` itself, or the recommended one for ``auto``; the choice never changes a
+    run (every topology gives the same population, docs/design.md)."""
+    if topology.strip().lower() == AUTO_TOPOLOGY:
+        return recommended_topology(partitions)
+    return topology
+
+
 def small_fleet(workers: int, topology: str) -> bool:
     """Whether the coordinator should hold a slice by default: 2 to 4 partitions (on few
     cores a fleet is bound by CPU per message, and the coordinator's own slice saves a process
@@ -276,6 +299,7 @@ def _split(params: ICSParams, seed: int, workers: int, topology: str, coordinato
            recoverable: bool, slices: Sequence[str] | None) -> _Split:
     """Who holds which of the ``workers`` partitions; checked before any worker starts.  With
     slice files and a coordinator slice, the coordinator loads the first file itself."""
+    topology = resolve_topology(topology, workers)
     if not coordinator_slice:
         return _Split(Topology.parse(topology, workers), None, slices)
     if recoverable:
@@ -384,7 +408,8 @@ def zenoh_engine(workers: int, topology: str = "tree:2",
                  coordinator_slice: bool | None = None) -> EngineSpec:
     """The engine of ``workers`` partitions over Zenoh (`EngineSpec.build` starts it): worker
     processes hold them all, or all but the coordinator's own (``coordinator_slice``; None:
-    `small_fleet` decides)."""
+    `small_fleet` decides; ``topology`` may be ``auto``: `resolve_topology`)."""
+    topology = resolve_topology(topology, workers)
     own = small_fleet(workers, topology) if coordinator_slice is None else coordinator_slice
     return EngineSpec("zenoh", workers, topology, zenoh_fleet_sliced if own else zenoh_fleet)
 
@@ -392,6 +417,7 @@ def zenoh_engine(workers: int, topology: str = "tree:2",
 def memory_engine(workers: int, topology: str = "tree:2",
                   coordinator_slice: bool | None = None) -> EngineSpec:
     """The engine of ``workers`` partitions on a MemoryHub, in this process (worker threads;
-    ``coordinator_slice`` as in `zenoh_engine`)."""
+    ``coordinator_slice`` and ``topology`` as in `zenoh_engine`)."""
+    topology = resolve_topology(topology, workers)
     own = small_fleet(workers, topology) if coordinator_slice is None else coordinator_slice
     return EngineSpec("memory", workers, topology, memory_fleet_sliced if own else memory_fleet)

@@ -12,8 +12,10 @@ def add_engine_arguments(p: Any) -> None:
                    help="logical partitions of the population in one process")
     p.add_argument("--workers", type=int, default=None,
                    help="run the distributed engine: this many worker processes over Zenoh")
-    p.add_argument("--topology", default="tree:2",
-                   help="worker topology with --workers: tree:F, torus:RxC or star")
+    p.add_argument("--topology", default="auto",
+                   help="worker topology with --workers: tree:F, torus:RxC, star, or auto (the "
+                        "default: star while the workers fit this machine's cores with one to "
+                        "spare, else tree:2)")
     p.add_argument("--coordinator-slice", choices=["auto", "on", "off"], default="auto",
                    help="with --workers: the coordinator holds one of the N partitions itself "
                         "and N-1 worker processes the rest (auto: on for 2-4 workers, "
@@ -27,6 +29,8 @@ def coordinator_slice(args: argparse.Namespace) -> bool | None:
 
 def engine_text(args: argparse.Namespace) -> str:
     """How the run was made, for a report line."""
+    from alecsys_net.workers.local import resolve_topology
+
     if args.workers is None:
         return f"inprocess, {args.partitions} partition(s)"
-    return f"zenoh, {args.workers} worker(s), {args.topology}"
+    return f"zenoh, {args.workers} worker(s), {resolve_topology(args.topology, args.workers)}"

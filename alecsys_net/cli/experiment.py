@@ -68,7 +68,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=0,
                    help="run each classifier system on this many worker processes over Zenoh "
                    "(0: in-process)")
-    p.add_argument("--topology", default="tree:2", help="worker topology: tree:F or torus:RxC")
+    p.add_argument("--topology", default="auto",
+                   help="worker topology: tree:F, torus:RxC, star or auto (the default: star "
+                        "while the workers fit this machine's cores with one to spare)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--profile", choices=("paper", "tuned"), help="paper: the paper's ICS and "
                    "protocol only; tuned: this project's improvements (default: the "
@@ -173,7 +175,7 @@ def _run_one(args: argparse.Namespace, quiet: bool = False) -> dict[str, Any]:
 
         save = SaveTo(pops, provenance(
             sys.argv[1:], profile=getattr(args, "profile", None), workers=args.workers,
-            topology=args.topology if args.workers else None, scale=args.scale))
+            topology=engine.topology if args.workers else None, scale=args.scale))
     try:
         if hosts is not None:
             results = _spread(args, hosts, experiment, runs, lambda r: bar.update(1))

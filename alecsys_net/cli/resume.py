@@ -34,6 +34,7 @@ def register(subparsers: Any) -> None:
 def run_recovering(args: argparse.Namespace, params: Any) -> int:
     """A new distributed mux run with checkpoints and recovery."""
     from alecsys_net.fleet.recovery import CheckpointStore
+    from alecsys_net.workers.local import resolve_topology
 
     if args.workers is None:
         raise CliError("--checkpoint-every needs --workers (the distributed engine)")
@@ -51,7 +52,8 @@ def run_recovering(args: argparse.Namespace, params: Any) -> int:
                        f"{args.cycles - 1}")
     meta = {"task": "mux", "address_bits": args.address_bits, "reward": args.reward,
             "punishment": args.punishment, "population": params.population, "seed": args.seed,
-            "cycles": args.cycles, "workers": args.workers, "topology": args.topology,
+            "cycles": args.cycles, "workers": args.workers,
+            "topology": resolve_topology(args.topology, args.workers),
             "every": args.checkpoint_every}
     with contextlib.ExitStack() as stack:  # a temporary folder only without --checkpoint-dir
         store = CheckpointStore(args.checkpoint_dir or stack.enter_context(
