@@ -40,11 +40,13 @@ at 0.005 every rule that has not won falls below it by cycle 600 and the active 
 the rules that won first (Table 1's play-cs; Table 3's CSs: docs/experiments.md, "The paper
 profile's populations and life tax")."""
 
-POPULATIONS = {"play-cs": 1000, "global": 1000, "play": 1000, "hide": 1000, "switch": 200}
+POPULATIONS = {"play-cs": 1000, "global": 1000, "play": 1000, "hide": 1000, "switch": 500}
 """Rules per classifier system, chosen on tuning seeds (docs/experiments.md): the paper gives
 no size for its simulations and allots "about 100-500 rules" to each processor, several of
 which share one CS under low-level parallelism.  A basic CS of 100 rules or a CS-switch of 40
-loses whole situations to the GA (no rule left that matches them) within a learning phase."""
+loses whole situations to the GA (no rule left that matches them) within a learning phase;
+CS-switch's 500 is the smallest of 200 / 350 / 500 whose every CS proposed a move in at least
+95 % of its test cycles on both tuning seeds (session 14)."""
 
 
 def _paper_params(name: str, k: int, tag_bits: int, effector_bits: int) -> ICSParams:
