@@ -29,14 +29,15 @@ WHY = {
               "handing control to one basic CS whatever its 2-bit input says: under modular "
               "shaping nothing ever trains the basic CSs' bits, so the input tells the "
               "predator's presence only by accident (a traced run chose CS-play in every test "
-              "cycle), and under holistic shaping every CS takes the same reinforcement for "
-              "every move, which does not single out a bit that means \"predator\" (a traced "
-              "run chose CS-hide in every test cycle) (docs/experiments.md, \"Table 1's "
-              "play-cs\" and \"The paper profile's populations and life tax\")"),
-    "tuned": ("holistic-switch's runs split, 8 of 20 at 0.95-0.99 and the others between "
-              "0.03 and 0.91, so its mean stays below monolithic's; modular shaping loses "
-              "hiding points where CS-switch hands over control (docs/experiments.md, "
-              "\"Ablations of the tuned profile\" and \"For the next engineer\")"),
+              "cycle), and under holistic shaping CS-switch also hands the predator-free "
+              "cycles to CS-hide, whose standing still there RP-play rewards about two thirds "
+              "of the time (the light's own move seldom takes it a whole step away), above "
+              "the break-even, so nothing punishes that choice off (docs/experiments.md, "
+              "\"Table 1's play-cs\" and \"The paper profile's populations and life tax\")"),
+    "tuned": ("holistic-switch's runs split between 0.93-0.99 and much lower ones, so its "
+              "mean stays below monolithic's; modular shaping loses hiding points where "
+              "CS-switch hands over control (docs/experiments.md, \"Ablations of the tuned "
+              "profile\" and \"For the next engineer\")"),
 }
 """The traced cause of a profile's misses, printed under the table when a claim misses."""
 
