@@ -299,7 +299,6 @@ def _split(params: ICSParams, seed: int, workers: int, topology: str, coordinato
            recoverable: bool, slices: Sequence[str] | None) -> _Split:
     """Who holds which of the ``workers`` partitions; checked before any worker starts.  With
     slice files and a coordinator slice, the coordinator loads the first file itself."""
-    topology = resolve_topology(topology, workers)
     if not coordinator_slice:
         return _Split(Topology.parse(topology, workers), None, slices)
     if recoverable:

@@ -4,7 +4,10 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from alecsys_net.fleet.engine_spec import EngineSpec
 
 
 def add_engine_arguments(p: Any) -> None:
@@ -27,10 +30,9 @@ def coordinator_slice(args: argparse.Namespace) -> bool | None:
     return {"auto": None, "on": True, "off": False}[args.coordinator_slice]
 
 
-def engine_text(args: argparse.Namespace) -> str:
-    """How the run was made, for a report line."""
-    from alecsys_net.workers.local import resolve_topology
-
-    if args.workers is None:
-        return f"inprocess, {args.partitions} partition(s)"
-    return f"zenoh, {args.workers} worker(s), {resolve_topology(args.topology, args.workers)}"
+def engine_text(engine: EngineSpec) -> str:
+    """How the run was made, for a report line (a fleet's topology as its engine resolved
+    it)."""
+    if engine.kind == "inprocess":
+        return f"inprocess, {engine.partitions} partition(s)"
+    return f"zenoh, {engine.partitions} worker(s), {engine.topology}"

@@ -64,9 +64,10 @@ def run(args: argparse.Namespace) -> int:
         Reinforcement(args.reward_scale, args.punishment, args.punish),
         QOptions.from_mapping(pairs(args.q_param, "--q-param"), "--q-param"))
     agents = [a.strip() for a in args.agents.split(",") if a.strip()]
-    result = compare(gym_run, engine_for(args), agents, args.runs,
+    engine = engine_for(args)
+    result = compare(gym_run, engine, agents, args.runs,
                      on_run=None if args.json else _print_run)
-    result["engine"] = engine_text(args)
+    result["engine"] = engine_text(engine)
     if args.json:
         print(json.dumps(result))
     else:
